@@ -55,8 +55,11 @@ def test_relative_pose_and_sampson_error_on_exact_geometry():
     rng = np.random.default_rng(0)
     K = np.array([[500.0, 0, 320], [0, 500, 180], [0, 0, 1]])
     p0, p1, R, t = _synthetic_views(rng, K)
-    R_est, _, inliers = estimate_relative_pose(p0, p1, K, K)
-    assert rotation_angle_deg(R_est.T @ R) < 0.1 and inliers > 290
+    for method in ('pycolmap', 'opencv'):
+        R_est, t_est, inliers = estimate_relative_pose(p0, p1, K, K, method=method)
+        assert rotation_angle_deg(R_est.T @ R) < 0.1 and inliers > 290, method
+        assert np.degrees(np.arccos(np.clip(t_est @ t / np.linalg.norm(t_est) /
+                                            np.linalg.norm(t), -1, 1))) < 1.0, method
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, 7.0 * t  # the scale of t must not matter
     errors = sampson_errors_px(p0, p1, K, np.zeros(4), T)

@@ -70,6 +70,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f'comma-separated extractor+matcher pairs (default: all of '
                              f'{", ".join(COMBOS)})')
     parser.add_argument('--width', type=int, default=640, help='ScanNet image width')
+    parser.add_argument('--pose-method', default='pycolmap', choices=('pycolmap', 'opencv'),
+                        help='essential-matrix estimator: pycolmap LO-RANSAC (default) or '
+                             "OpenCV RANSAC (SuperGlue's protocol)")
+    parser.add_argument('--pose-threshold', type=float, default=2.0,
+                        help='essential-matrix inlier threshold in pixels (default 2; '
+                             "SuperGlue's protocol uses 1)")
     parser.add_argument('--fox-width', type=int, default=360, help='fox image width')
     parser.add_argument('--fox-step', type=int, default=1, help='frame gap of fox pairs')
     parser.add_argument('--no-fox', action='store_true', help='skip the fox statistics')
@@ -100,7 +106,8 @@ def run(args: argparse.Namespace) -> int:
         except ModelError as exc:
             print(f'{label}: skipped: {exc}', file=sys.stderr)
             continue
-        rows = scannet_rotation_errors(data / 'scannet_pairs', extractor, matcher, args.width)
+        rows = scannet_rotation_errors(data / 'scannet_pairs', extractor, matcher, args.width,
+                                       args.pose_method, args.pose_threshold)
         scannet[label] = rows
         errors = [r['rotation_error_deg'] for r in rows]
         print(f'{label}: {sum(e < 10 for e in errors)}/{len(errors)} pairs within 10 deg: '
@@ -124,7 +131,8 @@ def run(args: argparse.Namespace) -> int:
         table.append({'pair': name, **{label: sum(test(r['rotation_error_deg'])
                                                   for r in scannet[label]) for label in labels}})
     print(f'\nScanNet relative rotation error (deg), images {args.width} px wide, '
-          'essential matrix (RANSAC, 1 px) with the given intrinsics')
+          f'essential matrix ({args.pose_method}, {args.pose_threshold:g} px) with the given '
+          'intrinsics')
     print(format_table(table, ['pair'] + labels))
     if fox:
         print(f'\nFox Sampson epipolar error of matches between frames {args.fox_step} apart, '

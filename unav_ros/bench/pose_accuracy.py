@@ -75,17 +75,28 @@ def rotation_angle_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(cos)))
 
 
+POSE_METHODS = ('pycolmap', 'opencv')
+
+
 def estimate_relative_pose(pts0: np.ndarray, pts1: np.ndarray, K0: np.ndarray, K1: np.ndarray,
-                           threshold_px: float = 1.0
+                           threshold_px: float = 2.0, method: str = 'pycolmap'
                            ) -> Optional[Tuple[np.ndarray, np.ndarray, int]]:
     """
     Return (R, t, inliers) of camera 1 relative to camera 0, or None if it cannot.
 
-    Essential matrix by RANSAC on normalised coordinates (threshold in pixels
-    divided by the mean focal length), then ``cv2.recoverPose``.
+    'pycolmap' (default): ``pycolmap.estimate_essential_matrix``, LO-RANSAC on the
+    5-point solver with the error threshold in pixels. 'opencv': SuperGlue's
+    evaluation protocol, ``cv2.findEssentialMat`` RANSAC on normalised coordinates
+    (threshold divided by the mean focal length), then ``cv2.recoverPose``.
+    Measured on the ScanNet pairs (``unav bench accuracy --pose-method``), LO-RANSAC
+    at 2 px recovers as many or more rotations for every matcher.
     """
+    if method not in POSE_METHODS:
+        raise ValueError(f'unknown pose method {method!r} (one of {", ".join(POSE_METHODS)})')
     if len(pts0) < 5:
         return None
+    if method == 'pycolmap':
+        return _relative_pose_pycolmap(pts0, pts1, K0, K1, threshold_px)
     n0 = cv2.undistortPoints(pts0.reshape(-1, 1, 2).astype(np.float64), K0, None).reshape(-1, 2)
     n1 = cv2.undistortPoints(pts1.reshape(-1, 1, 2).astype(np.float64), K1, None).reshape(-1, 2)
     focal = np.mean([K0[0, 0], K0[1, 1], K1[0, 0], K1[1, 1]])
@@ -104,6 +115,31 @@ def estimate_relative_pose(pts0: np.ndarray, pts1: np.ndarray, K0: np.ndarray, K
     return best
 
 
+def _relative_pose_pycolmap(pts0: np.ndarray, pts1: np.ndarray, K0: np.ndarray, K1: np.ndarray,
+                            threshold_px: float) -> Optional[Tuple[np.ndarray, np.ndarray, int]]:
+    import pycolmap
+
+    def camera(K: np.ndarray) -> 'pycolmap.Camera':
+        # OpenCV pixel centres sit at integers, COLMAP's at +0.5
+        return pycolmap.Camera(model='PINHOLE', width=int(2 * K[0, 2] + 2),
+                               height=int(2 * K[1, 2] + 2),
+                               params=[K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5])
+    options = pycolmap.RANSACOptions()
+    options.max_error = float(threshold_px)
+    options.random_seed = 0
+    try:
+        out = pycolmap.estimate_essential_matrix(np.asarray(pts0, np.float64) + 0.5,
+                                                 np.asarray(pts1, np.float64) + 0.5,
+                                                 camera(K0), camera(K1), options)
+    except (RuntimeError, ValueError):
+        return None
+    if out is None:
+        return None
+    rigid = out['cam2_from_cam1']
+    return (np.asarray(rigid.rotation.matrix(), np.float64),
+            np.asarray(rigid.translation, np.float64), int(out['num_inliers']))
+
+
 def match_pair(extractor: Extractor, matcher: Matcher, image0: np.ndarray,
                image1: np.ndarray) -> Tuple[Features, Features, Matches]:
     """Extract both images and match them."""
@@ -112,7 +148,8 @@ def match_pair(extractor: Extractor, matcher: Matcher, image0: np.ndarray,
 
 
 def scannet_rotation_errors(folder: Path, extractor: Extractor, matcher: Matcher,
-                            width: int = 640) -> List[Dict[str, float]]:
+                            width: int = 640, pose_method: str = 'pycolmap',
+                            threshold_px: float = 2.0) -> List[Dict[str, float]]:
     """Return per pair: name, matches, inliers, rotation error (deg; inf if no pose)."""
     rows = []
     for pair in read_scannet_pairs(folder):
@@ -122,7 +159,8 @@ def scannet_rotation_errors(folder: Path, extractor: Extractor, matcher: Matcher
         K1 = scale_intrinsics(pair.K1, sx1, sy1)
         f0, f1, m = match_pair(extractor, matcher, im0, im1)
         pose = estimate_relative_pose(f0.keypoints[m.indices[:, 0]],
-                                      f1.keypoints[m.indices[:, 1]], K0, K1)
+                                      f1.keypoints[m.indices[:, 1]], K0, K1, threshold_px,
+                                      pose_method)
         if pose is None:
             err, inliers = float('inf'), 0
         else:

@@ -36,9 +36,20 @@ class LocalizerConfig:
     'pnp' (default) publishes the PnP position when PnP has at least ``pnp_min_inliers``
     inliers, else the weighted average; 'auto' also requires it to lie within
     ``pnp_max_disagreement_m`` of the weighted average; 'weighted' always publishes the
-    paper's weighted average. PnP pools the 2D-3D matches of the
+    paper's weighted average. With ``refine_local_map`` the first PnP pose is refined
+    against the local map (:mod:`unav_ros.localization.local_map`): the landmarks it
+    sees within ``refine_max_distance_m`` and ``refine_max_view_angle_deg`` are
+    projected, matched to the query keypoints within ``refine_radius_px`` and then
+    ``refine_final_radius_px`` (ratio test ``refine_ratio``), and PnP runs again at
+    ``refine_max_error_px``; the first pose then needs only ``pnp_seed_min_inliers``
+    inliers, the refined one ``pnp_min_inliers``. With ``pnp_escalation``, a query whose
+    candidates give no pose has K grown by ``k_step`` (up to ``k_max``) and the rule and
+    PnP applied again (the paper grows K only when no candidate has enough matches). PnP
+    pools the 2D-3D matches of the
     ``pnp_candidates``: 'accepted' (those the location rule used) or 'matched' (every
-    candidate with more than ``fallback_matches``). Input: images larger than
+    candidate with more than ``fallback_matches``). A PnP focal length whose horizontal
+    field of view falls outside [``min_fov_deg``, ``max_fov_deg``] is replaced by the
+    one of ``initial_fov_deg`` and the pose estimated again with it fixed. Input: images larger than
     ``max_image_side`` pixels (0: the map's reference view size) are resized.
     ``num_threads`` (torch intra-op threads of the extractor, 0: the models' default)
     is 1 because two threads on two busy cores spin: on this shared 2-core machine a
@@ -71,7 +82,18 @@ class LocalizerConfig:
     pnp_max_disagreement_m: float = 2.0
     pnp_candidates: str = 'matched'
     position_rule: str = 'pnp'
+    pnp_escalation: bool = True
+    refine_local_map: bool = True
+    pnp_seed_min_inliers: int = 12
+    refine_radius_px: float = 16.0
+    refine_final_radius_px: float = 6.0
+    refine_max_distance_m: float = 15.0
+    refine_max_view_angle_deg: float = 60.0
+    refine_ratio: float = 0.9
+    refine_max_error_px: float = 4.0
     initial_fov_deg: float = 65.0
+    min_fov_deg: float = 30.0
+    max_fov_deg: float = 130.0
     max_image_side: int = 0
     min_image_side: int = 32
     min_mean_intensity: float = 12.0
@@ -87,6 +109,7 @@ class LocalizerConfig:
     def __post_init__(self) -> None:
         """Check every option; raise ConfigError naming the first bad one."""
         for name in ('top_k', 'k_step', 'k_max', 'ivf_probe', 'pnp_min_inliers',
+                     'pnp_seed_min_inliers',
                      'min_image_side'):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f'{name} must be >= 1, got {getattr(self, name)}')
@@ -103,15 +126,23 @@ class LocalizerConfig:
         _one_of('verification', self.verification, VERIFICATION_METHODS)
         _one_of('position_rule', self.position_rule, POSITION_RULES)
         _one_of('pnp_candidates', self.pnp_candidates, PNP_CANDIDATES)
-        for name in ('verification_px', 'pnp_max_error_px', 'pnp_max_disagreement_m'):
+        for name in ('verification_px', 'pnp_max_error_px', 'pnp_max_disagreement_m',
+                     'refine_radius_px', 'refine_final_radius_px', 'refine_max_distance_m',
+                     'refine_max_view_angle_deg', 'refine_max_error_px'):
             if not float(getattr(self, name)) > 0:
                 raise ConfigError(f'{name} must be > 0, got {getattr(self, name)}')
         if not 0.0 < self.verification_confidence < 1.0:
             raise ConfigError(f'verification_confidence must be in (0, 1), got '
                               f'{self.verification_confidence}')
+        if not 0.0 < self.refine_ratio <= 1.0:
+            raise ConfigError(f'refine_ratio must be in (0, 1], got {self.refine_ratio}')
         if not 0.0 <= self.mnn_ratio_threshold <= 1.0:
             raise ConfigError(f'mnn_ratio_threshold must be in [0, 1], got '
                               f'{self.mnn_ratio_threshold}')
+        if not 10.0 <= self.min_fov_deg <= self.initial_fov_deg <= self.max_fov_deg <= 170.0:
+            raise ConfigError(f'need 10 <= min_fov_deg <= initial_fov_deg <= max_fov_deg <= '
+                              f'170, got {self.min_fov_deg}, {self.initial_fov_deg}, '
+                              f'{self.max_fov_deg}')
         if not 10.0 <= self.initial_fov_deg <= 170.0:
             raise ConfigError(f'initial_fov_deg must be in [10, 170], got '
                               f'{self.initial_fov_deg}')

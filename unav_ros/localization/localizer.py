@@ -31,8 +31,9 @@ from unav_ros.geometry import (
 from unav_ros.localization import evolution
 from unav_ros.localization.bearing import heading_from_bearings
 from unav_ros.localization.config import LocalizerConfig
+from unav_ros.localization.local_map import GuidedMatchOptions, LandmarkIndex, refine_pose
 from unav_ros.localization.location_rule import (
-    escalate, FALLBACK, Selection, weighted_covariance, weighted_position)
+    escalate, FALLBACK, select_candidates, Selection, weighted_covariance, weighted_position)
 from unav_ros.localization.pnp import estimate_pose, PnPResult, pool_correspondences
 from unav_ros.localization.query_image import focal_from_fov, prepare_query, QueryImage
 from unav_ros.localization.result import LocalizationResult
@@ -69,6 +70,7 @@ class Localizer:
         self.extractor, self.global_model, self.matcher = self._build_models(map_data)
         self.index = GlobalIndex(map_data.global_descriptors, self.config.retrieval,
                                  self.config.ivf_lists, self.config.ivf_probe)
+        self._landmarks: Optional[LandmarkIndex] = None  # built on first use
         self.max_side = self.config.max_image_side or int(
             np.median(np.max(map_data.views.intrinsics[:, :2], axis=1)))
         self.frame = (FloorPlanFrame(float(map_data.meters_per_pixel),
@@ -172,14 +174,26 @@ class Localizer:
         selection = escalate(count, len(rows), cfg.top_k, cfg.k_step, cfg.k_max,
                              cfg.min_matches, cfg.fallback_matches)
         names = self.map.views.names
-        candidates = [(names[int(r)], len(m)) for r, m in zip(rows, matched)]
         if not selection.ok:
+            candidates = [(names[int(r)], len(m)) for r, m in zip(rows, matched)]
             best = max((m for _, m in candidates), default=0)
             reason = ('no similar place in the map' if best < NO_SIMILAR_PLACE_MATCHES
                       else f'not enough matches (best {best}, need > {cfg.fallback_matches})')
             return LocalizationResult.failure(reason, candidates=candidates, k_used=selection.k)
-        with _timer(timings, 'pnp'):
-            pnp, q_idx, lm_ids = self._pose(query, feats, selection, matched, rows)
+        while True:
+            with _timer(timings, 'pnp'):
+                pnp, q_idx, lm_ids = self._pose(query, feats, selection, matched, rows)
+            if cfg.refine_local_map and pnp.ok:
+                with _timer(timings, 'refine'):
+                    pnp, q_idx, lm_ids = self._refine(query, feats, pnp, q_idx, lm_ids)
+            end = min(len(matched) + cfg.k_step, cfg.k_max, len(rows))
+            if pnp.ok or not cfg.pnp_escalation or end <= len(matched):
+                break
+            # no pose: match the next k_step candidates too and apply the rule again
+            count(len(matched), end)
+            selection = select_candidates([len(m) for m in matched], cfg.min_matches,
+                                          cfg.fallback_matches)
+        candidates = [(names[int(r)], len(m)) for r, m in zip(rows, matched)]
         result = self._compose(query, feats, selection, rows, matched, candidates, pnp, q_idx)
         if cfg.evolution and pnp.ok:
             with _timer(timings, 'evolution'):
@@ -219,9 +233,32 @@ class Localizer:
             [matched[j] for j in pool],
             [self.map.features[int(rows[j])].landmark_ids for j in pool])
         w, _ = query.size
+        min_inliers = (min(cfg.pnp_seed_min_inliers, cfg.pnp_min_inliers)
+                       if cfg.refine_local_map else cfg.pnp_min_inliers)
         pnp = estimate_pose(feats.keypoints[q_idx], self.map.landmarks_xyz[lm_ids], query.size,
                             focal_from_fov(w, cfg.initial_fov_deg), cfg.pnp_max_error_px,
-                            cfg.pnp_min_inliers)
+                            min_inliers, (cfg.min_fov_deg, cfg.max_fov_deg))
+        return pnp, q_idx, lm_ids
+
+    def _refine(self, query: QueryImage, feats: Features, pnp: PnPResult, q_idx: np.ndarray,
+                lm_ids: np.ndarray) -> Tuple[PnPResult, np.ndarray, np.ndarray]:
+        """Refine the first pose against the local map; keep it if refinement fails."""
+        cfg = self.config
+        if self._landmarks is None:
+            self._landmarks = LandmarkIndex.from_map(self.map.features, self.map.views.cam_to_world,
+                                                     self.map.landmarks_xyz)
+        options = GuidedMatchOptions(
+            (cfg.refine_radius_px, cfg.refine_final_radius_px), cfg.refine_max_distance_m,
+            cfg.refine_max_view_angle_deg, cfg.refine_ratio, cfg.refine_max_error_px,
+            cfg.pnp_seed_min_inliers, (cfg.min_fov_deg, cfg.max_fov_deg))
+        refined, kp, lm = refine_pose(self._landmarks, pnp, feats.keypoints, feats.descriptors,
+                                      query.size, options)
+        if refined is not pnp:
+            pnp, q_idx, lm_ids = refined, kp, lm
+        if pnp.num_inliers < cfg.pnp_min_inliers:  # a seed pose that refinement did not confirm
+            pnp = PnPResult(False, f'camera pose has too few inliers ({pnp.num_inliers} < '
+                            f'{cfg.pnp_min_inliers}) after local-map refinement',
+                            num_inliers=pnp.num_inliers, focal_px=pnp.focal_px)
         return pnp, q_idx, lm_ids
 
     def _compose(self, query: QueryImage, feats: Features, selection: Selection,
@@ -352,6 +389,7 @@ class Localizer:
             self.index = GlobalIndex(data.global_descriptors, self.config.retrieval,
                                      self.config.ivf_lists, self.config.ivf_probe)
         self.map = data
+        self._landmarks = None
 
 
 def _confidence(pnp: PnPResult, use_pnp: bool, disagreement: float, max_disagreement: float,

@@ -16,7 +16,7 @@ import numpy as np
 LOG = logging.getLogger(__name__)
 
 MIN_CORRESPONDENCES = 6
-FOV_RANGE_DEG = (15.0, 150.0)
+FOV_RANGE_DEG = (30.0, 130.0)
 
 
 @dataclass
@@ -63,27 +63,53 @@ def pool_correspondences(matches: Sequence[np.ndarray],
 
 def estimate_pose(points2d: np.ndarray, points3d: np.ndarray, image_size: Tuple[int, int],
                   initial_focal_px: float, max_error_px: float = 8.0,
-                  min_inliers: int = 30) -> PnPResult:
+                  min_inliers: int = 30,
+                  fov_range_deg: Tuple[float, float] = FOV_RANGE_DEG) -> PnPResult:
     """
     Estimate the camera pose and focal length; never raises on degenerate input.
+
+    When the estimated focal length gives a horizontal field of view outside
+    ``fov_range_deg``, the pose is estimated again with the focal length fixed at
+    ``initial_focal_px``: with most points far away or on one wall, moving the camera
+    along its axis while zooming (the "dolly zoom") explains the points nearly as well,
+    and on the synthetic building such poses were metres off with focal lengths 2-3
+    times the truth.
 
     :param points2d: (P, 2) OpenCV pixel coordinates in an image of ``image_size`` (w, h).
     :param points3d: (P, 3) map points.
     """
-    import pycolmap
     p2 = np.asarray(points2d, np.float64).reshape(-1, 2)
     p3 = np.asarray(points3d, np.float64).reshape(-1, 3)
     if len(p2) < max(MIN_CORRESPONDENCES, min_inliers):
         return PnPResult(False, f'too few 2D-3D matches for a pose ({len(p2)})')
+    w, _ = image_size
+    result = _absolute_pose(p2, p3, image_size, initial_focal_px, max_error_px, True)
+    if result.ok:
+        fov = np.degrees(2.0 * np.arctan(w / (2.0 * result.focal_px)))
+        if not fov_range_deg[0] <= fov <= fov_range_deg[1]:
+            LOG.debug('focal %.0f px (fov %.0f deg) outside %s: fixing it at %.0f px',
+                      result.focal_px, fov, fov_range_deg, initial_focal_px)
+            result = _absolute_pose(p2, p3, image_size, initial_focal_px, max_error_px, False)
+    if result.ok and result.num_inliers < min_inliers:
+        return PnPResult(False, f'camera pose has too few inliers ({result.num_inliers} < '
+                         f'{min_inliers})', num_inliers=result.num_inliers,
+                         focal_px=result.focal_px)
+    return result
+
+
+def _absolute_pose(p2: np.ndarray, p3: np.ndarray, image_size: Tuple[int, int],
+                   focal_px: float, max_error_px: float, estimate_focal: bool) -> PnPResult:
+    """Run pycolmap's LO-RANSAC + refinement once (focal estimated and refined, or fixed)."""
+    import pycolmap
     w, h = image_size
     camera = pycolmap.Camera(model='SIMPLE_PINHOLE', width=int(w), height=int(h),
-                             params=[float(initial_focal_px), w / 2.0, h / 2.0])
+                             params=[float(focal_px), w / 2.0, h / 2.0])
     estimation = pycolmap.AbsolutePoseEstimationOptions()
-    estimation.estimate_focal_length = True
+    estimation.estimate_focal_length = estimate_focal
     estimation.ransac.max_error = float(max_error_px)
     estimation.ransac.random_seed = 0
     refinement = pycolmap.AbsolutePoseRefinementOptions()
-    refinement.refine_focal_length = True
+    refinement.refine_focal_length = estimate_focal
     refinement.refine_extra_params = False
     try:
         out = pycolmap.estimate_and_refine_absolute_pose(p2 + 0.5, p3, camera, estimation,
@@ -94,22 +120,16 @@ def estimate_pose(points2d: np.ndarray, points3d: np.ndarray, image_size: Tuple[
     if out is None:
         return PnPResult(False, 'no consistent camera pose (PnP failed)')
     focal = float(camera.params[0])
-    fov = np.degrees(2.0 * np.arctan(w / (2.0 * focal))) if focal > 0 else 0.0
+    if not focal > 0:
+        return PnPResult(False, f'implausible focal length {focal:.0f} px')
     inliers = np.asarray(out['inlier_mask'], bool)
-    n = int(inliers.sum())
-    if n < min_inliers:
-        return PnPResult(False, f'camera pose has too few inliers ({n} < {min_inliers})',
-                         num_inliers=n, focal_px=focal)
-    if not FOV_RANGE_DEG[0] <= fov <= FOV_RANGE_DEG[1]:
-        return PnPResult(False, f'implausible focal length {focal:.0f} px '
-                         f'(field of view {fov:.0f} deg)', num_inliers=n, focal_px=focal)
     cam_from_world = out['cam_from_world']
     R_cw = np.asarray(cam_from_world.rotation.matrix(), np.float64)
     t = np.asarray(cam_from_world.translation, np.float64)
     cam_to_world = np.concatenate([R_cw.T, (-R_cw.T @ t)[:, None]], axis=1)
     cov = out.get('covariance')
     centre_cov = None if cov is None else centre_covariance(R_cw, t, np.asarray(cov))
-    return PnPResult(True, '', cam_to_world, focal, n, inliers, centre_cov)
+    return PnPResult(True, '', cam_to_world, focal, int(inliers.sum()), inliers, centre_cov)
 
 
 def centre_covariance(R_cw: np.ndarray, t: np.ndarray, pose_cov: np.ndarray) -> np.ndarray:
