@@ -53,3 +53,18 @@ def small_map(small_site, tmp_path_factory) -> Path:
     from unav_ros.mapping.sim_maps import cached_map, TEST_MAP_OPTIONS
     root = os.environ.get('UNAV_MAP_CACHE') or tmp_path_factory.mktemp('maps')
     return cached_map(small_site, root, **TEST_MAP_OPTIONS)
+
+
+@pytest.fixture(scope='session')
+def accuracy_map(small_site, tmp_path_factory) -> Path:
+    """
+    Return the default-models map of ``small_site`` (the localization accuracy map).
+
+    Built with ``unav_ros.mapping.sim_maps.ACCURACY_MAP_OPTIONS`` (XFeat, LighterGlue
+    landmarks, a view every 30 degrees); about 15 minutes on two cores, once per
+    session, reused from ``$UNAV_MAP_CACHE`` when that is set.
+    """
+    import os
+    from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map
+    root = os.environ.get('UNAV_MAP_CACHE') or tmp_path_factory.mktemp('maps')
+    return cached_map(small_site, root, **ACCURACY_MAP_OPTIONS)

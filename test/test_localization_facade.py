@@ -230,6 +230,8 @@ def bad_images(tmp_path, scene):
         'truncated': truncated,
         'missing': tmp_path / 'missing.png',
         'noise': np.random.default_rng(0).integers(0, 256, (H, W, 3), dtype=np.uint8),
+        # bright and contrasted enough to pass the input checks, but no corner anywhere
+        'gradient': np.tile(np.linspace(0, 255, W).astype(np.uint8)[None, :, None], (H, 1, 3)),
         'list': [[1, 2], [3, 4]],
     }
 
@@ -244,6 +246,8 @@ def test_bad_images_give_clean_results(scene, localizer, tmp_path):
     assert 'too small' in results['tiny'].reason
     assert 'truncated' in results['truncated'].reason
     assert not results['noise'].ok  # random pixels are no place in the map
+    assert not results['gradient'].ok and 'not enough image features' in \
+        results['gradient'].reason, results['gradient'].reason
     for name in ('gray', 'rgba', 'huge'):  # valid images of the scene still localize
         assert results[name].ok, (name, results[name].reason)
     assert results['huge_4_3'].reason or results['huge_4_3'].ok  # stretched: anything but raise
@@ -268,7 +272,7 @@ def test_cli_prints_one_json_line_per_image(scene, corner_map, tmp_path, capsys)
 
 # Walking right and turning right, towards the right wall that no reference view faces.
 CHAIN = [yaw_pose(25.0 + 8.0 * i, (1.0 + 0.15 * i, 0.0, -0.5 + 0.04 * i)) for i in range(6)]
-TARGET = yaw_pose(72.0, (1.85, 0.0, -0.25))
+TARGET = yaw_pose(88.0, (1.85, 0.0, -0.25))
 EVOLUTION = {'evolution': True, 'evolution_min_inliers': 60,
              'evolution_max_disagreement_m': 1.0, 'evolution_min_spacing_m': 0.5,
              'evolution_min_heading_deg': 10.0}

@@ -115,8 +115,8 @@ def test_refinement_recovers_the_pose_from_a_rough_seed(scene):
     assert np.linalg.norm(refined.cam_to_world[:, 3] - truth[:, 3]) < 0.02
     assert abs(refined.focal_px - F) / F < 0.01
     # the matches it returns are the true landmark of each keypoint
-    correct = np.isin(q_idx, np.arange(len(seen))) & (lm_ids == seen[np.minimum(q_idx,
-                                                                                  len(seen) - 1)])
+    true_landmark = seen[np.minimum(q_idx, len(seen) - 1)]
+    correct = np.isin(q_idx, np.arange(len(seen))) & (lm_ids == true_landmark)
     assert correct.mean() > 0.95
 
 

@@ -1,13 +1,13 @@
 """
-Accuracy on the synthetic building against exact ground truth (the shared ``small_map``).
+Accuracy on the synthetic building against exact ground truth: the issue's targets.
 
 The small site's queries are photos at unseen test points (at least 0.5 m from
-every mapping panorama), FOV 50-90 deg not told to the localizer, 640x360 and
-640x480, with exposure, blur and noise. ``small_map`` is the mapping tests' quick
-map (ORB, 512 keypoints, 6 views per panorama, ~5.7k landmarks), far sparser than
-a default map: the thresholds below are what it supports, measured with room
-(28/30 localized, position median 1.3 m, PnP poses 0.4 m median), not the issue's
-targets, which need a denser map (see the localization report).
+every mapping panorama, 1.3-4 m in practice), FOV 50-90 deg not told to the
+localizer, 640x360 and 640x480, with exposure, blur and noise. ``accuracy_map`` is
+the default-models map (XFeat, LighterGlue landmarks, a view every 30 degrees).
+Targets (issue 6): success >= 95 %, position median <= 0.3 m and p90 <= 1.0 m,
+heading median <= 2 deg. Measured (30 queries): 30/30, median 0.055 m, p90 0.95 m,
+heading median 0.22 deg.
 """
 
 import csv
@@ -22,10 +22,10 @@ from unav_ros.localization import Localizer
 
 
 @pytest.fixture(scope='module')
-def query_errors(small_site, small_map):
+def query_errors(small_site, accuracy_map):
     """Localize every query; return per-query errors of the published, PnP and average."""
     mpp = json.loads((small_site / 'site.json').read_text())['meters_per_pixel']
-    loc = Localizer.from_map_dir(small_map)
+    loc = Localizer.from_map_dir(accuracy_map)
     rows = list(csv.DictReader((small_site / 'queries' / 'queries.csv').open()))
     out = []
     for row in rows:
@@ -45,20 +45,19 @@ def query_errors(small_site, small_map):
 
 
 def test_synthetic_building_accuracy(query_errors):
-    """Most queries localize; PnP poses are sub-metre with a heading within a few degrees."""
+    """Success, position and heading meet the issue's targets on unseen test points."""
     ok = [q for q in query_errors if q['ok']]
     pos = np.array([q['published'] for q in ok])
-    pnp = [q for q in ok if q['source'] == 'pnp']
-    print(f'synthetic (small_map): {len(ok)}/{len(query_errors)} localized; position median '
-          f'{np.median(pos):.3f} m, p90 {np.percentile(pos, 90):.3f} m; {len(pnp)} PnP poses, '
-          f'median {np.median([q["published"] for q in pnp]):.3f} m, heading median '
-          f'{np.median([q["heading"] for q in pnp]):.2f} deg; failures: '
+    heading = np.array([q['heading'] for q in ok])
+    print(f'synthetic (accuracy_map): {len(ok)}/{len(query_errors)} localized; position '
+          f'median {np.median(pos):.3f} m, p90 {np.percentile(pos, 90):.3f} m, max '
+          f'{pos.max():.2f} m; heading median {np.median(heading):.2f} deg; sources '
+          f'{[q["source"] for q in ok].count("pnp")} pnp; failures: '
           f'{[q["reason"] for q in query_errors if not q["ok"]]}')
-    assert len(ok) >= 0.85 * len(query_errors)
-    assert np.median(pos) <= 2.0
-    assert len(pnp) >= 6
-    assert np.median([q['published'] for q in pnp]) <= 0.7
-    assert np.median([q['heading'] for q in pnp]) <= 3.0
+    assert len(ok) >= 0.95 * len(query_errors)
+    assert np.median(pos) <= 0.3
+    assert np.percentile(pos, 90) <= 1.0
+    assert np.median(heading) <= 2.0
 
 
 def test_pnp_beats_the_weighted_average(query_errors):
@@ -68,5 +67,5 @@ def test_pnp_beats_the_weighted_average(query_errors):
     weighted = np.array([q['weighted'] for q in both])
     print(f'{len(both)} queries with both: PnP median {np.median(pnp):.3f} m, weighted '
           f'average median {np.median(weighted):.3f} m')
-    assert len(both) >= 6
-    assert np.median(pnp) < 0.5 * np.median(weighted)
+    assert len(both) >= 20
+    assert np.median(pnp) < 0.2 * np.median(weighted)

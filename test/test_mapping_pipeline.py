@@ -12,6 +12,7 @@ import pytest
 from unav_ros.cli import main as unav_main
 from unav_ros.geometry import heading_difference_deg
 from unav_ros.mapfile import load_map, read_manifest
+from unav_ros.mapping import build_map, MappingError
 from unav_ros.mapping.boundaries import coverage
 from unav_ros.mapping.sim_maps import map_summary, TEST_MAP_OPTIONS
 from unav_ros.mapping.triangulation import reprojection_errors
@@ -196,7 +197,7 @@ def test_cli_info_validates_the_map(small_map, capsys):
 
 def test_map_from_perspective_photos_with_known_poses(small_site, tmp_path):
     """Photos with poses (the sim's query photos) make a map: no slicing, exact positions."""
-    from unav_ros.mapping import build_map, MapConfig
+    from unav_ros.mapping import MapConfig
     from unav_ros.mapping.poses import floorplan_frame_pose, floorplan_frame_transform
     meta = json.loads((small_site / 'site.json').read_text())
     mpp = meta['meters_per_pixel']
@@ -214,7 +215,8 @@ def test_map_from_perspective_photos_with_known_poses(small_site, tmp_path):
         out=tmp_path / 'map', frames=small_site / 'queries', photos=tmp_path / 'photos.csv',
         floorplan=small_site / 'floorplan.png', meters_per_pixel=mpp,
         transform=tmp_path / 'T.json', extractor='orb', extractor_conf={'max_keypoints': 512},
-        global_conf={'num_clusters': 8, 'kmeans_iterations': 5}, pair_neighbours=3))
+        matcher='mnn', global_conf={'num_clusters': 8, 'kmeans_iterations': 5},
+        pair_neighbours=3))
     m = load_map(tmp_path / 'map')
     truth = {Path(r['image']).stem: r for r in rows}
     assert summary['views']['kept'] + summary['views']['dropped_orb'] == len(rows)
@@ -226,3 +228,13 @@ def test_map_from_perspective_photos_with_known_poses(small_site, tmp_path):
     assert m.views.intrinsics[0][2] == pytest.approx(float(truth[m.views.frames[0]]['focal_px']))
     assert summary['landmarks']['count'] > 50
     assert summary['landmarks']['reprojection_px']['p90'] <= 3.0
+
+
+def test_a_matcher_for_other_features_is_refused_before_any_work(small_site, tmp_path):
+    """The default LighterGlue (for XFeat) with ORB features: one clear error, no map."""
+    from unav_ros.mapping.sim_maps import site_map_config
+    config = site_map_config(small_site, tmp_path / 'map', extractor='orb')
+    assert config.matcher == 'lighterglue'
+    with pytest.raises(MappingError, match=r'matches xfeat features, not orb.*--matcher mnn'):
+        build_map(config)
+    assert not (tmp_path / 'map' / 'map.json').exists()

@@ -166,3 +166,13 @@ def test_vlad_pca_whitening_is_unit_norm_and_clamped(xfeat, room_images):
     assert vlad.dim == 2  # three fit images allow two principal directions
     vec = vlad.describe(room_images[0], feats[0])
     assert vec.shape == (2,) and abs(np.linalg.norm(vec) - 1) < 1e-5
+
+
+@pytest.mark.parametrize('name', ['orb', 'sift', 'xfeat'])
+def test_an_image_without_corners_gives_empty_features(name):
+    """A smooth gradient has no keypoint: (0, D) descriptors, and matching it gives nothing."""
+    gradient = np.tile(np.linspace(0, 255, 320).astype(np.uint8)[None, :, None], (240, 1, 3))
+    extractor = get_extractor(name)
+    f = extractor.extract(gradient)
+    assert len(f) == 0 and f.descriptors.shape[0] == 0 and f.scores.shape == (0,)
+    assert len(get_matcher('mnn').match(f, f)) == 0

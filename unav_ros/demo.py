@@ -34,7 +34,6 @@ DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) /
 # --full-map: XFeat features, views every 30 degrees. On the shared 2-core machine it took
 # 861 s to build and localized the walk worse (median 3.2 m) than the quick ORB map
 # (123 s, median 0.6 m), so the quick map is the demo's default for now.
-FULL_MAP_OPTIONS = {'theta_deg': 30.0}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -62,13 +61,13 @@ def _done(started: float, what: str = 'done') -> None:
 def prepare(cache: Path, full_map: bool = False):
     """Return ``(site_dir, map_dir, bag)``, building whatever the cache lacks."""
     from unav_ros.bag import images_to_bag
-    from unav_ros.mapping.sim_maps import cached_map, TEST_MAP_OPTIONS
+    from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map, TEST_MAP_OPTIONS
     from unav_ros.sim import cached_site
 
     started = _step('1/3 synthetic building (seed 0, small)')
     site = cached_site(cache / 'sim', seed=0, size='small')
     _done(started, f'{site}')
-    options = FULL_MAP_OPTIONS if full_map else TEST_MAP_OPTIONS
+    options = ACCURACY_MAP_OPTIONS if full_map else TEST_MAP_OPTIONS
     started = _step(f'2/3 map of the building ({options})')
     map_dir = cached_map(site, cache / 'maps', **options)
     _done(started, f'{map_dir}')

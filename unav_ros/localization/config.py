@@ -26,35 +26,41 @@ class LocalizerConfig:
 
     Retrieval: the ``top_k`` nearest reference views by global descriptor; ``ivf``
     searches ``ivf_probe`` of ``ivf_lists`` k-means cells (0: about sqrt(N)) instead of
-    every view, for maps past ~100k views. Location (paper): views with more than
-    ``min_matches`` verified matches are averaged with weights m_j / sum(m); else the
-    best one if it has more than ``fallback_matches``; else K grows by ``k_step`` up to
-    ``k_max``. Matching: the map's matcher (or ``matcher``) with ``matcher_conf``; the
-    mutual-NN matcher gets Lowe's ratio test ``mnn_ratio_threshold`` unless its conf sets
-    one (0: off), so that m_j counts real matches as the paper's thresholds assume.
-    Pose: PnP with unknown focal length on the pooled 2D-3D matches. ``position_rule``
-    'pnp' (default) publishes the PnP position when PnP has at least ``pnp_min_inliers``
-    inliers, else the weighted average; 'auto' also requires it to lie within
-    ``pnp_max_disagreement_m`` of the weighted average; 'weighted' always publishes the
-    paper's weighted average. With ``refine_local_map`` the first PnP pose is refined
-    against the local map (:mod:`unav_ros.localization.local_map`): the landmarks it
-    sees within ``refine_max_distance_m`` and ``refine_max_view_angle_deg`` are
-    projected, matched to the query keypoints within ``refine_radius_px`` and then
-    ``refine_final_radius_px`` (ratio test ``refine_ratio``), and PnP runs again at
-    ``refine_max_error_px``; the first pose then needs only ``pnp_seed_min_inliers``
-    inliers, the refined one ``pnp_min_inliers``. With ``pnp_escalation``, a query whose
-    candidates give no pose has K grown by ``k_step`` (up to ``k_max``) and the rule and
-    PnP applied again (the paper grows K only when no candidate has enough matches). PnP
-    pools the 2D-3D matches of the
+    every view, for maps past ~100k views.
+
+    Location (paper): views with more than ``min_matches`` verified matches are averaged
+    with weights m_j / sum(m); else the best one if it has more than
+    ``fallback_matches``; else K grows by ``k_step`` up to ``k_max``. Matching:
+    ``matcher`` ('' = the matcher that built the map's landmarks) with ``matcher_conf``;
+    the mutual-NN matcher gets Lowe's ratio test ``mnn_ratio_threshold`` unless its conf
+    sets one (0: off), so that m_j counts real matches as the paper's thresholds assume.
+
+    Pose: PnP with unknown focal length on the pooled 2D-3D matches of the
     ``pnp_candidates``: 'accepted' (those the location rule used) or 'matched' (every
-    candidate with more than ``fallback_matches``). A PnP focal length whose horizontal
-    field of view falls outside [``min_fov_deg``, ``max_fov_deg``] is replaced by the
-    one of ``initial_fov_deg`` and the pose estimated again with it fixed. Input: images larger than
-    ``max_image_side`` pixels (0: the map's reference view size) are resized.
-    ``num_threads`` (torch intra-op threads of the extractor, 0: the models' default)
-    is 1 because two threads on two busy cores spin: on this shared 2-core machine a
-    query took 136 ms median with one thread and 2.6 s with two. Evolution (off by
-    default): a localization with at least ``evolution_min_inliers``
+    candidate with more than ``fallback_matches``). A focal length whose horizontal field
+    of view falls outside [``min_fov_deg``, ``max_fov_deg``] is replaced by the one of
+    ``initial_fov_deg`` and the pose estimated again with it fixed. With
+    ``refine_local_map`` the first pose is refined against the local map
+    (:mod:`unav_ros.localization.local_map`): the landmarks it sees within
+    ``refine_max_distance_m`` and ``refine_max_view_angle_deg`` are projected, matched
+    to the query keypoints within ``refine_radius_px`` and then
+    ``refine_final_radius_px`` (ratio test ``refine_ratio``), and PnP runs again at
+    ``refine_max_error_px``; the first pose then needs ``pnp_seed_min_inliers`` inliers,
+    the refined one ``pnp_min_inliers``. With ``pnp_escalation``, a query whose
+    candidates give no pose has K grown by ``k_step`` (up to ``k_max``) and the rule and
+    PnP applied again (the paper grows K only when no candidate has enough matches).
+
+    Published position: ``position_rule`` 'auto' (default) publishes the PnP position
+    when PnP succeeded and lies within ``pnp_max_disagreement_m`` of the paper's
+    weighted average, else the weighted average; 'pnp' publishes PnP whenever it
+    succeeded; 'weighted' always the weighted average.
+
+    Input: images larger than ``max_image_side`` pixels (0: the map's reference view
+    size) are resized. ``num_threads`` (torch intra-op threads of the extractor, 0: the
+    models' default) is 1 because two threads on two busy cores spin: on this shared
+    2-core machine a query took 136 ms median with one thread and 2.6 s with two.
+
+    Evolution (off by default): a localization with at least ``evolution_min_inliers``
     PnP inliers, ``evolution_max_disagreement_m`` agreement and no reference view within
     ``evolution_min_spacing_m`` / ``evolution_min_heading_deg`` joins the map, up to
     ``evolution_max_views`` added views.
@@ -68,7 +74,7 @@ class LocalizerConfig:
     retrieval: str = 'exact'
     ivf_lists: int = 0
     ivf_probe: int = 8
-    matcher: str = ''
+    matcher: str = 'mnn'
     matcher_conf: Dict[str, Any] = field(default_factory=dict)
     mnn_ratio_threshold: float = 0.9
     extractor_conf: Dict[str, Any] = field(default_factory=dict)
@@ -79,9 +85,9 @@ class LocalizerConfig:
     verification_confidence: float = 0.999
     pnp_max_error_px: float = 8.0
     pnp_min_inliers: int = 30
-    pnp_max_disagreement_m: float = 2.0
+    pnp_max_disagreement_m: float = 5.0
     pnp_candidates: str = 'matched'
-    position_rule: str = 'pnp'
+    position_rule: str = 'auto'
     pnp_escalation: bool = True
     refine_local_map: bool = True
     pnp_seed_min_inliers: int = 12

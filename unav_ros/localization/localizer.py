@@ -4,17 +4,20 @@ The Localizer facade: one query image -> floor-plan position, heading and 6-DoF 
 Stages (``LocalizationResult.timings_ms``): ``prepare`` (check, convert, resize),
 ``extract`` (local features), ``global`` (global descriptor), ``retrieval`` (top-K
 views, Eq. 2), ``match`` and ``verify`` (m_j, summed over K escalation), ``pnp``
-(pose with unknown focal length), ``evolution`` (when on) and ``total``.
+(pose with unknown focal length), ``refine`` (guided matching against the local
+map), ``evolution`` (when on) and ``total``.
 
-Published position (``position_rule='pnp'``, the default): the PnP camera centre
-when PnP has at least ``pnp_min_inliers`` inliers, else the paper's weighted
-average. Measured on the synthetic building (XFeat map, 30 queries) the PnP
-centre has a median error of 0.09-0.14 m against 1.6-3.7 m for the weighted
-average, and 'auto' (PnP only when within ``pnp_max_disagreement_m`` of the
-average) threw good poses away because the average was the wrong one. The
-heading comes from PnP when it succeeded, else from the best candidate view
-corrected by the bearings of its matches. ``cam_to_world`` is the PnP pose, or
-(without one) the best candidate's rotation at the weighted-average centre.
+Published position (``position_rule='auto'``, the default): the PnP camera centre
+when PnP succeeded with at least ``pnp_min_inliers`` inliers and lies within
+``pnp_max_disagreement_m`` (5 m) of the paper's weighted average, else the weighted
+average. Measured on the synthetic building (XFeat map with LighterGlue landmarks,
+30 queries; see the package README): PnP poses have a median error of 0.05 m
+against 1.5 m for the weighted average, and the 5 m agreement test rejects the
+few PnP poses that are metres off (a wrong "dolly zoom" focal length) while keeping
+every good one (their distance to the average was at most 3.2 m). The heading
+comes from PnP when it succeeded, else from the best candidate view corrected by
+the bearings of its matches. ``cam_to_world`` is the PnP pose, or (without one)
+the best candidate's rotation at the weighted-average centre.
 """
 
 import logging
@@ -245,8 +248,8 @@ class Localizer:
         """Refine the first pose against the local map; keep it if refinement fails."""
         cfg = self.config
         if self._landmarks is None:
-            self._landmarks = LandmarkIndex.from_map(self.map.features, self.map.views.cam_to_world,
-                                                     self.map.landmarks_xyz)
+            self._landmarks = LandmarkIndex.from_map(
+                self.map.features, self.map.views.cam_to_world, self.map.landmarks_xyz)
         options = GuidedMatchOptions(
             (cfg.refine_radius_px, cfg.refine_final_radius_px), cfg.refine_max_distance_m,
             cfg.refine_max_view_angle_deg, cfg.refine_ratio, cfg.refine_max_error_px,

@@ -64,7 +64,8 @@ def add_build_arguments(p: argparse.ArgumentParser) -> None:
                    help='drop views with fewer ORB keypoints')
     p.add_argument('--extractor', default='xfeat', help='local feature extractor')
     p.add_argument('--extractor-conf', type=json_object_arg, default={}, help='JSON options')
-    p.add_argument('--matcher', default='mnn', help='matcher for triangulation')
+    p.add_argument('--matcher', default='lighterglue',
+                   help='matcher for triangulation (default: %(default)s; mnn is faster)')
     p.add_argument('--matcher-conf', type=json_object_arg, default={}, help='JSON options')
     p.add_argument('--global-model', default='vlad', help='global descriptor')
     p.add_argument('--global-conf', type=json_object_arg, default={}, help='JSON options')

@@ -85,6 +85,11 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
     summary['registration'] = reg.to_json() if reg is not None else None
 
     extractor = get_extractor(config.extractor, config.extractor_conf)
+    matcher = get_matcher(config.matcher, config.matcher_conf)
+    if matcher.features not in (None, extractor.name):
+        raise MappingError(f'matcher {matcher.name!r} matches {matcher.features} features, '
+                           f'not {extractor.name}: choose a matcher for {extractor.name} '
+                           '(e.g. --matcher mnn)')
     with rec.stage('views') as report:
         plans, feats, dropped = _views_and_features(config, source, frames, extractor, report)
     if not plans:
@@ -99,7 +104,6 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
             global_model.fit([f.descriptors for f in feats])
         global_desc = _describe_all(config, source, plans, feats, global_model, report)
 
-    matcher = get_matcher(config.matcher, config.matcher_conf)
     if config.sfm:
         with rec.stage('sfm') as report:
             keep, summary['sfm'] = _recover_poses(config, plans, feats, global_desc, matcher,

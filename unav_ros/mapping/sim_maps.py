@@ -29,8 +29,12 @@ CACHE_ENV = 'UNAV_MAP_CACHE'
 TEST_MAP_OPTIONS: Dict[str, Any] = {
     'theta_deg': 60.0, 'extractor': 'orb', 'extractor_conf': {'max_keypoints': 512},
     'global_conf': {'num_clusters': 16, 'max_fit_descriptors': 20000, 'kmeans_iterations': 10},
-    'pair_neighbours': 4,
+    'pair_neighbours': 4, 'matcher': 'mnn',
 }
+
+# The accuracy map: the default models (XFeat, LighterGlue for the landmarks, VLAD), a view
+# every 30 degrees. What the localization accuracy test and ``unav demo --full-map`` use.
+ACCURACY_MAP_OPTIONS: Dict[str, Any] = {'theta_deg': 30.0}
 
 
 def write_site_correspondences(site_dir: Path, path: Path, every: int = 10) -> Path:

@@ -188,6 +188,7 @@ def triangulate(keypoints: Sequence[np.ndarray], descriptors_of: Callable[[int],
     options = pycolmap.EstimateTriangulationOptions()
     options.residual_type = pycolmap.TriangulationResidualType.REPROJECTION_ERROR
     options.ransac.max_error = float(max_reprojection_px)
+    options.ransac.random_seed = 0  # the same inputs give the same map
     options.min_tri_angle = math.radians(min_angle_deg)
     cameras = {}
     rigids = {}

@@ -33,7 +33,10 @@ class Features:
     def __post_init__(self) -> None:
         self.keypoints = np.ascontiguousarray(self.keypoints, dtype=np.float32).reshape(-1, 2)
         n = len(self.keypoints)
-        self.descriptors = np.ascontiguousarray(self.descriptors, dtype=np.float32).reshape(n, -1)
+        desc = np.ascontiguousarray(self.descriptors, dtype=np.float32)
+        # (0, D) stays (0, D); an empty array of unknown width becomes (0, 0)
+        dim = desc.shape[-1] if desc.ndim == 2 else (desc.size // n if n else 0)
+        self.descriptors = desc.reshape(n, dim)
         self.scores = np.ascontiguousarray(self.scores, dtype=np.float32).reshape(n)
         self.image_size = (int(self.image_size[0]), int(self.image_size[1]))
 
@@ -171,7 +174,9 @@ class Extractor(BaseModel):
 
 
 class Matcher(BaseModel):
-    """Matcher: two feature sets -> Matches."""
+    """Matcher: two feature sets -> Matches; ``features``: the extractor it needs (None: any)."""
+
+    features: Optional[str] = None
 
     def match(self, features0: Features, features1: Features) -> Matches:
         """Match two feature sets."""

@@ -91,6 +91,11 @@ class LightGlueMatcher(Matcher):
         self.input_dim = arch['input_dim']
         self.model = build_lightglue(features, self.weights_path, self.conf).to(self.device)
 
+    @property
+    def features(self) -> str:
+        """Return the extractor whose features this LightGlue was trained on."""
+        return self.conf['features']
+
     def match(self, features0: Features, features1: Features) -> Matches:
         """Match two feature sets of the kind this LightGlue was trained on."""
         import torch

@@ -28,19 +28,23 @@ def mutual_nearest_neighbours(desc0: np.ndarray, desc1: np.ndarray,
     # product reduced along rows: a column-wise argmax of the first is several times slower.
     affinity01 = d0 @ d1.T
     affinity01 -= 0.5 * sq1[None]
+    rows = np.arange(len(d0))
     nn01 = affinity01.argmax(axis=1)
     affinity10 = d1 @ d0.T
     affinity10 -= 0.5 * sq0[None]
     nn10 = affinity10.argmax(axis=1)
-    idx0 = np.nonzero(nn10[nn01] == np.arange(len(d0)))[0]
+    idx0 = np.nonzero(nn10[nn01] == rows)[0]
     idx1 = nn01[idx0]
     best = np.maximum(sq0[idx0] - 2.0 * affinity01[idx0, idx1], 0.0)
     keep = np.ones(len(idx0), bool)
     if max_distance is not None:
         keep &= best <= float(max_distance) ** 2
     if ratio is not None and len(d1) > 1:
-        second_affinity = np.partition(affinity01[idx0], -2, axis=1)[:, -2]
-        second = np.maximum(sq0[idx0] - 2.0 * second_affinity, 0.0)
+        # second neighbour: mask the first and take the row maximum again (cheaper than a
+        # partition of every row)
+        candidates = affinity01[idx0]
+        candidates[np.arange(len(idx0)), idx1] = -np.inf
+        second = np.maximum(sq0[idx0] - 2.0 * candidates.max(axis=1), 0.0)
         keep &= best <= (float(ratio) ** 2) * second
     return np.stack([idx0[keep], idx1[keep]], axis=1).astype(np.int64), best[keep]
 

@@ -209,6 +209,7 @@ class SuperGlueMatcher(Matcher):
     """SuperGlue for SuperPoint features; ``conf['weights']``: superglue_indoor/outdoor.pth."""
 
     name = 'superglue'
+    features = 'superpoint'
     default_conf = {
         'weights': None,
         'descriptor_dim': 256,
