@@ -61,10 +61,18 @@ def accuracy_map(small_site, tmp_path_factory) -> Path:
     Return the default-models map of ``small_site`` (the localization accuracy map).
 
     Built with ``unav_ros.mapping.sim_maps.ACCURACY_MAP_OPTIONS`` (XFeat, LighterGlue
-    landmarks, a view every 30 degrees); about 15 minutes on two cores, once per
+    landmarks, a view every 30 degrees); about 13 minutes on two cores, once per
     session, reused from ``$UNAV_MAP_CACHE`` when that is set.
     """
     import os
+    import torch
     from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map
+    from unav_ros.models.torch_setup import available_cpus
     root = os.environ.get('UNAV_MAP_CACHE') or tmp_path_factory.mktemp('maps')
-    return cached_map(small_site, root, **ACCURACY_MAP_OPTIONS)
+    # earlier tests' localizers set torch to one thread (process-wide); build with all CPUs
+    threads = torch.get_num_threads()
+    torch.set_num_threads(available_cpus())
+    try:
+        return cached_map(small_site, root, **ACCURACY_MAP_OPTIONS)
+    finally:
+        torch.set_num_threads(threads)

@@ -31,9 +31,10 @@ from unav_ros.geometry import (FloorPlanFrame, heading_difference_deg, quaternio
 from unav_ros.node_runner import ros_env, RosClient, start_node
 
 DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'unav_ros'
-# --full-map: XFeat features, views every 30 degrees. On the shared 2-core machine it took
-# 861 s to build and localized the walk worse (median 3.2 m) than the quick ORB map
-# (123 s, median 0.6 m), so the quick map is the demo's default for now.
+# --full-map: the accuracy map (sim_maps.ACCURACY_MAP_OPTIONS: XFeat, LighterGlue
+# landmarks, a view every 30 degrees): 0.055 m median error on the test photos, but about
+# 13 minutes to build on two cores (LighterGlue over 1,502 view pairs), so the quick ORB map
+# (about 2 minutes) stays the demo's default.
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

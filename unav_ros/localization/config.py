@@ -40,7 +40,9 @@ class LocalizerConfig:
     candidate with more than ``fallback_matches``). A focal length whose horizontal field
     of view falls outside [``min_fov_deg``, ``max_fov_deg``] is replaced by the one of
     ``initial_fov_deg`` and the pose estimated again with it fixed. With
-    ``refine_local_map`` the first pose is refined against the local map
+    ``refine_local_map`` (off by default: it changed nothing on the synthetic accuracy map
+    and made the ORB test map's walk worse, median 0.75 -> 1.07 m) the first pose is
+    refined against the local map
     (:mod:`unav_ros.localization.local_map`): the landmarks it sees within
     ``refine_max_distance_m`` and ``refine_max_view_angle_deg`` are projected, matched
     to the query keypoints within ``refine_radius_px`` and then
@@ -89,7 +91,7 @@ class LocalizerConfig:
     pnp_candidates: str = 'matched'
     position_rule: str = 'auto'
     pnp_escalation: bool = True
-    refine_local_map: bool = True
+    refine_local_map: bool = False
     pnp_seed_min_inliers: int = 12
     refine_radius_px: float = 16.0
     refine_final_radius_px: float = 6.0

@@ -5,7 +5,7 @@ Stages (``LocalizationResult.timings_ms``): ``prepare`` (check, convert, resize)
 ``extract`` (local features), ``global`` (global descriptor), ``retrieval`` (top-K
 views, Eq. 2), ``match`` and ``verify`` (m_j, summed over K escalation), ``pnp``
 (pose with unknown focal length), ``refine`` (guided matching against the local
-map), ``evolution`` (when on) and ``total``.
+map, when on), ``evolution`` (when on) and ``total``.
 
 Published position (``position_rule='auto'``, the default): the PnP camera centre
 when PnP succeeded with at least ``pnp_min_inliers`` inliers and lies within
