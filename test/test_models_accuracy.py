@@ -49,20 +49,23 @@ def test_scannet_table_has_all_15_pairs(scannet_rows):
 
 def test_scannet_rotation_lighterglue(scannet_rows):
     """
-    Check XFeat + LighterGlue: measured 5/15 pairs within 10 deg, 6/15 within 20 deg.
+    Check XFeat + LighterGlue: 4-6/15 pairs within 10 deg, 6/15 within 20 deg.
 
-    These are SuperGlue's hard sample pairs (relative rotations 32-172 deg);
-    guessing the identity rotation gives 0/15 within 30 deg.
+    These are SuperGlue's hard sample pairs (relative rotations 32-172 deg); guessing
+    the identity rotation gives 0/15 within 30 deg. The pose is pycolmap's LO-RANSAC
+    essential matrix at 2 px (seeded). With 5-40 inliers per pair the result moves with
+    the RANSAC samples: 4/15 in the benchmark (seed 0), 6/15 in an unseeded run, 5/15 with
+    OpenCV's RANSAC at 1 px. Hence 3, not the measured 4.
     """
     errors = np.array([r['rotation_error_deg'] for r in scannet_rows['lighterglue']])
-    assert (errors < 10).sum() >= 4, errors.round(1)
+    assert (errors < 10).sum() >= 3, errors.round(1)
     assert (errors < 20).sum() >= 5, errors.round(1)
 
 
 def test_scannet_rotation_mnn(scannet_rows):
-    """Check XFeat + mutual NN: measured 1/15 within 10 deg, 2/15 within 15, median 66 deg."""
+    """Check XFeat + mutual NN: measured 4/15 within 10 deg (1/15 with OpenCV at 1 px)."""
     errors = np.array([r['rotation_error_deg'] for r in scannet_rows['mnn']])
-    assert (errors < 15).sum() >= 1, errors.round(1)
+    assert (errors < 15).sum() >= 2, errors.round(1)
     assert np.median(errors) < 90, errors.round(1)
 
 
