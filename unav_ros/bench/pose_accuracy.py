@@ -88,8 +88,9 @@ def estimate_relative_pose(pts0: np.ndarray, pts1: np.ndarray, K0: np.ndarray, K
     5-point solver with the error threshold in pixels. 'opencv': SuperGlue's
     evaluation protocol, ``cv2.findEssentialMat`` RANSAC on normalised coordinates
     (threshold divided by the mean focal length), then ``cv2.recoverPose``.
-    Measured on the ScanNet pairs (``unav bench accuracy --pose-method``), LO-RANSAC
-    at 2 px recovers as many or more rotations for every matcher.
+    On the ScanNet pairs (``unav bench accuracy --pose-method``) LO-RANSAC at 2 px
+    took XFeat + mutual NN from 1/15 to 4/15 within 10 deg; for the learned matchers
+    the two methods differ by about as much as RANSAC's sampling noise (+-1-2 pairs).
     """
     if method not in POSE_METHODS:
         raise ValueError(f'unknown pose method {method!r} (one of {", ".join(POSE_METHODS)})')

@@ -151,9 +151,6 @@ class LocalizerConfig:
             raise ConfigError(f'need 10 <= min_fov_deg <= initial_fov_deg <= max_fov_deg <= '
                               f'170, got {self.min_fov_deg}, {self.initial_fov_deg}, '
                               f'{self.max_fov_deg}')
-        if not 10.0 <= self.initial_fov_deg <= 170.0:
-            raise ConfigError(f'initial_fov_deg must be in [10, 170], got '
-                              f'{self.initial_fov_deg}')
         if self.max_image_side and self.max_image_side < self.min_image_side:
             raise ConfigError(f'max_image_side ({self.max_image_side}) must be 0 or >= '
                               f'min_image_side ({self.min_image_side})')
