@@ -28,6 +28,7 @@ localizer_node:
     matcher: mnn                 # query matching ('' = the matcher that built the landmarks)
     position_rule: auto          # PnP when within pnp_max_disagreement_m of the paper's average
     pnp_max_disagreement_m: 5.0
+    triangulate_matches: true    # 3D points for query matches seen by two reference views
     refine_local_map: false      # guided matching against the map's landmarks (experimental)
     min_fov_deg: 30.0            # plausible camera field of view (PnP focal sanity check)
     max_fov_deg: 130.0

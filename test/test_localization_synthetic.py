@@ -6,10 +6,14 @@ every mapping panorama, 1.3-4 m in practice), FOV 50-90 deg not told to the
 localizer, 640x360 and 640x480, with exposure, blur and noise. ``accuracy_map`` is
 the default-models map (XFeat, LighterGlue landmarks, a view every 30 degrees).
 Targets (issue 6): success >= 95 %, position median <= 0.3 m and p90 <= 1.0 m,
-heading median <= 2 deg. Measured (30 queries): 30/30, median 0.055-0.061 m, heading
-median 0.22 deg, p90 0.95 m on one build of the map and 1.27 m on another that differs
-by one landmark (LighterGlue's floating point with one or two torch threads). The p90
-target is therefore asserted at 1.5 m, not 1.0 m: it is met, but not robustly.
+heading median <= 2 deg. The p90 target is asserted by its nearest-rank definition:
+at least 90 % of all queries (failures count as misses) localized within 1.0 m.
+Measured (30 queries, ``triangulate_matches`` on): 30/30, median 0.063 m, 28/30
+within 1.0 m (p90 0.58 m, linear interpolation), heading median 0.27 deg. Without
+the query-time triangulation it was 27/30 and p90 0.95 m on one build of the map,
+1.27 m on another that differs by one landmark. The two misses left are a pure
+"dolly zoom" (q09_2: one far wall, the inlier count is the same for any FOV from 45
+to 95 deg) and a query with 22 PnP inliers (q07_1, published from the average).
 """
 
 import csv
@@ -58,7 +62,9 @@ def test_synthetic_building_accuracy(query_errors):
           f'{[q["reason"] for q in query_errors if not q["ok"]]}')
     assert len(ok) >= 0.95 * len(query_errors)
     assert np.median(pos) <= 0.3
-    assert np.percentile(pos, 90) <= 1.5  # target 1.0 m, met on some builds (see top)
+    within = sum(q['ok'] and q['published'] <= 1.0 for q in query_errors)
+    print(f'{within}/{len(query_errors)} within 1.0 m')
+    assert within >= 0.9 * len(query_errors)  # p90 <= 1.0 m, nearest rank (see top)
     assert np.median(heading) <= 2.0
 
 

@@ -76,6 +76,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--pose-threshold', type=float, default=2.0,
                         help='essential-matrix inlier threshold in pixels (default 2; '
                              "SuperGlue's protocol uses 1)")
+    parser.add_argument('--rotations', default='0',
+                        help='comma-separated in-plane rotations (deg) of the second ScanNet '
+                             'image to try; the pose with the most inliers wins (default 0; '
+                             'e.g. -90,-45,0,45,90,180)')
     parser.add_argument('--fox-width', type=int, default=360, help='fox image width')
     parser.add_argument('--fox-step', type=int, default=1, help='frame gap of fox pairs')
     parser.add_argument('--no-fox', action='store_true', help='skip the fox statistics')
@@ -95,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
             return 2
     try:
         combos = combos_from_args(args)
+        rotations = [float(a) for a in args.rotations.split(',')]
     except ValueError as exc:
         print(exc, file=sys.stderr)
         return 2
@@ -107,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
             print(f'{label}: skipped: {exc}', file=sys.stderr)
             continue
         rows = scannet_rotation_errors(data / 'scannet_pairs', extractor, matcher, args.width,
-                                       args.pose_method, args.pose_threshold)
+                                       args.pose_method, args.pose_threshold, rotations)
         scannet[label] = rows
         errors = [r['rotation_error_deg'] for r in rows]
         print(f'{label}: {sum(e < 10 for e in errors)}/{len(errors)} pairs within 10 deg: '
@@ -132,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
                                                   for r in scannet[label]) for label in labels}})
     print(f'\nScanNet relative rotation error (deg), images {args.width} px wide, '
           f'essential matrix ({args.pose_method}, {args.pose_threshold:g} px) with the given '
-          'intrinsics')
+          f'intrinsics; second image rotated by {args.rotations} deg, most inliers kept')
     print(format_table(table, ['pair'] + labels))
     if fox:
         print(f'\nFox Sampson epipolar error of matches between frames {args.fox_step} apart, '

@@ -17,7 +17,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
-from unav_ros.models import Extractor, Features, Matcher, Matches
+from unav_ros.models import Extractor, Features, Matcher
 
 LOG = logging.getLogger(__name__)
 
@@ -141,34 +141,59 @@ def _relative_pose_pycolmap(pts0: np.ndarray, pts1: np.ndarray, K0: np.ndarray, 
             np.asarray(rigid.translation, np.float64), int(out['num_inliers']))
 
 
-def match_pair(extractor: Extractor, matcher: Matcher, image0: np.ndarray,
-               image1: np.ndarray) -> Tuple[Features, Features, Matches]:
-    """Extract both images and match them."""
-    f0, f1 = extractor.extract_batch([image0, image1])
-    return f0, f1, matcher.match(f0, f1)
+def rotate_image(image: np.ndarray, angle_deg: float) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Rotate an image counter-clockwise by ``angle_deg`` on a canvas that holds all of it.
+
+    :returns: the rotated image and the 2x3 affine from original to rotated pixels.
+    """
+    h, w = image.shape[:2]
+    M = cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), float(angle_deg), 1.0)
+    c, s = abs(M[0, 0]), abs(M[0, 1])
+    nw, nh = int(round(h * s + w * c)), int(round(h * c + w * s))
+    M[0, 2] += (nw - w) / 2.0
+    M[1, 2] += (nh - h) / 2.0
+    return cv2.warpAffine(image, M, (nw, nh)), M
 
 
 def scannet_rotation_errors(folder: Path, extractor: Extractor, matcher: Matcher,
                             width: int = 640, pose_method: str = 'pycolmap',
-                            threshold_px: float = 2.0) -> List[Dict[str, float]]:
-    """Return per pair: name, matches, inliers, rotation error (deg; inf if no pose)."""
+                            threshold_px: float = 2.0,
+                            rotations_deg: Sequence[float] = (0.0,)) -> List[Dict[str, float]]:
+    """
+    Return per pair: name, matches, inliers, rotation error (deg; inf if no pose).
+
+    With several ``rotations_deg``, the second image is also matched rotated in the
+    image plane by each angle (its keypoints mapped back), and the pose with the most
+    inliers wins (``rotation_deg`` says which): the hand-held ScanNet pairs are rolled
+    against each other by up to 171 deg, which descriptors that are not rotation
+    invariant cannot match.
+    """
     rows = []
     for pair in read_scannet_pairs(folder):
         im0, sx0, sy0 = load_resized(Path(folder) / pair.name0, width)
         im1, sx1, sy1 = load_resized(Path(folder) / pair.name1, width)
         K0 = scale_intrinsics(pair.K0, sx0, sy0)
         K1 = scale_intrinsics(pair.K1, sx1, sy1)
-        f0, f1, m = match_pair(extractor, matcher, im0, im1)
-        pose = estimate_relative_pose(f0.keypoints[m.indices[:, 0]],
-                                      f1.keypoints[m.indices[:, 1]], K0, K1, threshold_px,
-                                      pose_method)
-        if pose is None:
-            err, inliers = float('inf'), 0
-        else:
-            err = rotation_angle_deg(pose[0].T @ pair.T_0to1[:3, :3])
-            inliers = pose[2]
-        rows.append({'pair': pair.name0.split('_frame')[0], 'matches': len(m),
-                     'inliers': inliers, 'rotation_error_deg': err})
+        f0 = extractor.extract(im0)
+        best = {'matches': 0, 'inliers': 0, 'rotation_error_deg': float('inf'),
+                'rotation_deg': 0.0}
+        for angle in rotations_deg:
+            rotated, M = rotate_image(im1, angle) if angle else (im1, None)
+            f1 = extractor.extract(rotated)
+            m = matcher.match(f0, f1)
+            pts1 = f1.keypoints[m.indices[:, 1]].astype(np.float64)
+            if M is not None:
+                inv = cv2.invertAffineTransform(M)
+                pts1 = pts1 @ inv[:, :2].T + inv[:, 2]
+            pose = estimate_relative_pose(f0.keypoints[m.indices[:, 0]], pts1, K0, K1,
+                                          threshold_px, pose_method)
+            if pose is not None and (pose[2] > best['inliers'] or not best['matches']):
+                best = {'matches': len(m), 'inliers': pose[2], 'rotation_deg': float(angle),
+                        'rotation_error_deg': rotation_angle_deg(pose[0].T @ pair.T_0to1[:3, :3])}
+            elif not best['matches']:
+                best['matches'] = len(m)
+        rows.append({'pair': pair.name0.split('_frame')[0], **best})
     return rows
 
 

@@ -51,6 +51,12 @@ class LocalizerConfig:
     the refined one ``pnp_min_inliers``. With ``pnp_escalation``, a query whose
     candidates give no pose has K grown by ``k_step`` (up to ``k_max``) and the rule and
     PnP applied again (the paper grows K only when no candidate has enough matches).
+    With ``triangulate_matches``, query keypoints without a landmark that match two
+    candidates (each with at least ``triangulation_min_matches`` verified matches) seen
+    from different places get a 3D point from the two views' known poses
+    (:mod:`unav_ros.localization.query_tracks`; rays at least
+    ``triangulation_min_angle_deg`` apart, reprojection within
+    ``triangulation_max_error_px``), pooled with the landmark matches for PnP.
 
     Published position: ``position_rule`` 'auto' (default) publishes the PnP position
     when PnP succeeded and lies within ``pnp_max_disagreement_m`` of the paper's
@@ -91,6 +97,10 @@ class LocalizerConfig:
     pnp_candidates: str = 'matched'
     position_rule: str = 'auto'
     pnp_escalation: bool = True
+    triangulate_matches: bool = True
+    triangulation_min_matches: int = 15
+    triangulation_min_angle_deg: float = 2.0
+    triangulation_max_error_px: float = 3.0
     refine_local_map: bool = False
     pnp_seed_min_inliers: int = 12
     refine_radius_px: float = 16.0
@@ -122,7 +132,8 @@ class LocalizerConfig:
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f'{name} must be >= 1, got {getattr(self, name)}')
         for name in ('min_matches', 'fallback_matches', 'ivf_lists', 'max_image_side',
-                     'num_threads', 'evolution_min_inliers', 'evolution_max_views'):
+                     'num_threads', 'evolution_min_inliers', 'evolution_max_views',
+                     'triangulation_min_matches'):
             if int(getattr(self, name)) < 0:
                 raise ConfigError(f'{name} must be >= 0, got {getattr(self, name)}')
         if self.k_max < self.top_k:
@@ -136,7 +147,8 @@ class LocalizerConfig:
         _one_of('pnp_candidates', self.pnp_candidates, PNP_CANDIDATES)
         for name in ('verification_px', 'pnp_max_error_px', 'pnp_max_disagreement_m',
                      'refine_radius_px', 'refine_final_radius_px', 'refine_max_distance_m',
-                     'refine_max_view_angle_deg', 'refine_max_error_px'):
+                     'refine_max_view_angle_deg', 'refine_max_error_px',
+                     'triangulation_min_angle_deg', 'triangulation_max_error_px'):
             if not float(getattr(self, name)) > 0:
                 raise ConfigError(f'{name} must be > 0, got {getattr(self, name)}')
         if not 0.0 < self.verification_confidence < 1.0:

@@ -39,6 +39,7 @@ from unav_ros.localization.location_rule import (
     escalate, FALLBACK, select_candidates, Selection, weighted_covariance, weighted_position)
 from unav_ros.localization.pnp import estimate_pose, PnPResult, pool_correspondences
 from unav_ros.localization.query_image import focal_from_fov, prepare_query, QueryImage
+from unav_ros.localization.query_tracks import triangulate_query_matches
 from unav_ros.localization.result import LocalizationResult
 from unav_ros.localization.retrieval import GlobalIndex
 from unav_ros.localization.verification import verify_matches
@@ -235,10 +236,21 @@ class Localizer:
         q_idx, lm_ids = pool_correspondences(
             [matched[j] for j in pool],
             [self.map.features[int(rows[j])].landmark_ids for j in pool])
+        xyz = self.map.landmarks_xyz[lm_ids]
+        if cfg.triangulate_matches:
+            tri = [j for j, m in enumerate(matched) if len(m) >= cfg.triangulation_min_matches]
+            tri_q, tri_xyz = triangulate_query_matches(
+                [matched[j] for j in tri], [int(rows[j]) for j in tri],
+                [self.map.features[int(rows[j])].keypoints for j in tri],
+                self.map.views.cam_to_world, self.map.views.intrinsics, q_idx,
+                cfg.triangulation_min_angle_deg, cfg.triangulation_max_error_px)
+            q_idx = np.concatenate([q_idx, tri_q])
+            lm_ids = np.concatenate([lm_ids, np.full(len(tri_q), -1, np.int64)])
+            xyz = np.concatenate([xyz, tri_xyz])
         w, _ = query.size
         min_inliers = (min(cfg.pnp_seed_min_inliers, cfg.pnp_min_inliers)
                        if cfg.refine_local_map else cfg.pnp_min_inliers)
-        pnp = estimate_pose(feats.keypoints[q_idx], self.map.landmarks_xyz[lm_ids], query.size,
+        pnp = estimate_pose(feats.keypoints[q_idx], xyz, query.size,
                             focal_from_fov(w, cfg.initial_fov_deg), cfg.pnp_max_error_px,
                             min_inliers, (cfg.min_fov_deg, cfg.max_fov_deg))
         return pnp, q_idx, lm_ids

@@ -58,6 +58,10 @@ OPTION_HELP = {
     'global_conf': 'JSON options of the global descriptor (runtime, device, weights)',
     'matcher': "Matcher name; empty = the map's default",
     'evolution': 'Add confidently localized frames to the map (written atomically)',
+    'position_rule': "Published position: 'auto' (PnP when it agrees with the average), "
+                     "'pnp' or 'weighted'",
+    'triangulate_matches': 'Give query matches seen by two reference views a 3D point from '
+                           'their known poses, pooled with the landmarks for PnP',
 }
 
 
