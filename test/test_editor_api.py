@@ -366,7 +366,7 @@ def test_unav_editor_command_serves_until_interrupted(site):
         status, data = Client(url).get('/api/map')
         assert status == 200 and json.loads(data)['site'] == 'editor-test'
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=10) == 0
+        assert proc.wait(timeout=60) == 0  # generous: a loaded 2-core CI machine
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -9,10 +9,11 @@ also checks that a wrong ground truth would fail it.
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
-from unav_ros.bench.pose_accuracy import (fox_epipolar_errors, read_fox,
+from unav_ros.bench.pose_accuracy import (fox_epipolar_errors, read_fox, rotate_image,
                                           scannet_rotation_errors)
 from unav_ros.models import get_extractor, get_matcher
 
@@ -67,6 +68,37 @@ def test_scannet_rotation_mnn(scannet_rows):
     errors = np.array([r['rotation_error_deg'] for r in scannet_rows['mnn']])
     assert (errors < 15).sum() >= 2, errors.round(1)
     assert np.median(errors) < 90, errors.round(1)
+
+
+def test_rotate_image_maps_pixels_with_its_affine():
+    """A marked pixel lands where the returned affine says, on a canvas holding it all."""
+    image = np.zeros((48, 64), np.uint8)
+    image[10, 50] = 255
+    for angle in (90, -45, 180):
+        rotated, M = rotate_image(image, angle)
+        expected = M @ np.array([50.0, 10.0, 1.0])
+        blurred = cv2.GaussianBlur(rotated.astype(np.float32), (5, 5), 1.0)
+        found = np.unravel_index(np.argmax(blurred), rotated.shape)
+        assert np.hypot(found[1] - expected[0], found[0] - expected[1]) <= 1.0, angle
+        if angle == 90:
+            assert rotated.shape == (64, 48)
+
+
+def test_scannet_rotation_search_recovers_the_upside_down_pair(xfeat, scannet_rows):
+    """
+    Pair scene0743 is rolled by 171 deg: XFeat (not rotation invariant) needs the search.
+
+    Measured with XFeat + mutual NN: 158 deg error unrotated, 3.7 deg with the second
+    image turned by 180 deg (chosen by its inlier count). With the search over
+    -90,-45,0,45,90,180 deg, ``unav bench accuracy --rotations`` gives 6/15 within 10 deg
+    for XFeat + mutual NN, 5/15 for XFeat + LighterGlue, 8/15 for ALIKED + LightGlue.
+    """
+    rows = scannet_rotation_errors(SCANNET, xfeat, get_matcher('mnn'), width=640,
+                                   rotations_deg=(0.0, 180.0))
+    plain = {r['pair']: r for r in scannet_rows['mnn']}
+    pair = {r['pair']: r for r in rows}['scene0743_00']
+    assert plain['scene0743_00']['rotation_error_deg'] > 30
+    assert pair['rotation_deg'] == 180.0 and pair['rotation_error_deg'] < 10, pair
 
 
 @pytest.fixture(scope='session')
