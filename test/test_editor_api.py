@@ -357,16 +357,22 @@ def test_cli_refuses_frames_that_do_not_exist(site, capsys):
 def test_unav_editor_command_serves_until_interrupted(site):
     """`unav editor` prints its address, serves the map, and stops cleanly on Ctrl-C."""
     env = {**os.environ, 'PYTHONPATH': str(Path(__file__).resolve().parents[1])}
-    proc = subprocess.Popen([sys.executable, '-m', 'unav_ros.cli', 'editor', '--map',
-                             str(site.map_dir), '--port', '0'], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    # a shell without job control starts background jobs with SIGINT ignored, and the
+    # child would inherit that: give it the terminal's default, as a user's Ctrl-C has
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen([sys.executable, '-m', 'unav_ros.cli', 'editor', '--map',
+                                 str(site.map_dir), '--port', '0'], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=env)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     try:
         line = proc.stdout.readline()
         url = re.search(r'(http://127\.0\.0\.1:\d+/)align', line).group(1)
         status, data = Client(url).get('/api/map')
         assert status == 200 and json.loads(data)['site'] == 'editor-test'
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=60) == 0  # generous: a loaded 2-core CI machine
+        assert proc.wait(timeout=20) == 0
     finally:
         if proc.poll() is None:
             proc.kill()
