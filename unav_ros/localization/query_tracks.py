@@ -17,6 +17,8 @@ from typing import Sequence, Tuple
 
 import numpy as np
 
+from unav_ros.mapping.triangulation import _projection_errors
+
 
 def triangulate_query_matches(matches: Sequence[np.ndarray], rows: Sequence[int],
                               ref_keypoints: Sequence[np.ndarray], cam_to_world: np.ndarray,
@@ -48,8 +50,9 @@ def triangulate_query_matches(matches: Sequence[np.ndarray], rows: Sequence[int]
     x, sa, sb = _midpoints(ca, da, cb, db)
     cos = np.einsum('ij,ij->i', da, db)
     ok = (sa > 0) & (sb > 0) & (cos <= np.cos(np.radians(min_angle_deg)))
-    ok &= _reprojection(x, poses[view[a]], intr[view[a]], uv[a]) <= max_error_px
-    ok &= _reprojection(x, poses[view[b]], intr[view[b]], uv[b]) <= max_error_px
+    # the mapping's reprojection (NaN behind a camera, which fails the test)
+    ok &= _projection_errors(x, poses[view[a]], intr[view[a]], uv[a]) <= max_error_px
+    ok &= _projection_errors(x, poses[view[b]], intr[view[b]], uv[b]) <= max_error_px
     if not ok.any():
         return empty
     qa, x, cos = q[a][ok], x[ok], cos[ok]
@@ -82,10 +85,9 @@ def _pairs(q: np.ndarray, view: np.ndarray, cam_to_world: np.ndarray,
            max_views: int) -> Tuple[np.ndarray, np.ndarray]:
     """Index pairs of observations of the same keypoint from different camera centres."""
     starts = np.flatnonzero(np.r_[True, q[1:] != q[:-1]])
-    sizes = np.minimum(np.diff(np.r_[starts, len(q)]), max_views)
-    first = np.repeat(starts, np.diff(np.r_[starts, len(q)]))  # group start of each element
-    pos = np.arange(len(q)) - first
-    size = np.repeat(sizes, np.diff(np.r_[starts, len(q)]))
+    counts = np.diff(np.r_[starts, len(q)])
+    pos = np.arange(len(q)) - np.repeat(starts, counts)  # place of each element in its group
+    size = np.repeat(np.minimum(counts, max_views), counts)
     offsets = range(1, max_views)
     a = np.concatenate([np.flatnonzero(pos + o < size) for o in offsets])
     b = a + np.repeat(np.array(offsets), [np.count_nonzero(pos + o < size) for o in offsets])
@@ -111,13 +113,3 @@ def _midpoints(ca: np.ndarray, da: np.ndarray, cb: np.ndarray,
     denom = np.maximum(1.0 - b * b, 1e-12)  # unit directions: a = c = 1
     s, t = (b * e - d) / denom, (e - b * d) / denom
     return (ca + s[:, None] * da + cb + t[:, None] * db) / 2.0, s, t
-
-
-def _reprojection(x: np.ndarray, poses: np.ndarray, intr: np.ndarray,
-                  uv: np.ndarray) -> np.ndarray:
-    """Pixel distance between ``uv`` and the projection of ``x`` in each view (inf behind)."""
-    p = np.einsum('lji,lj->li', poses[:, :, :3], x - poses[:, :, 3])
-    z = np.where(p[:, 2] > 1e-9, p[:, 2], np.nan)
-    err = np.hypot(intr[:, 2] * p[:, 0] / z + intr[:, 4] - uv[:, 0],
-                   intr[:, 3] * p[:, 1] / z + intr[:, 5] - uv[:, 1])
-    return np.where(np.isfinite(err), err, np.inf)
