@@ -48,6 +48,9 @@ planner_node:
     off_route_m: 3.0
     repeat_interval_s: 10.0
     failure_streak: 3
+    max_walk_speed_mps: 2.0      # a pose farther than 3 m + 2 m/s x elapsed from the last
+    pose_jump_slack_m: 3.0       # one is held back until 2 poses in a row agree
+    pose_jump_confirmations: 2
 
 speech_node:
   ros__parameters:

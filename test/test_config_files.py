@@ -8,7 +8,7 @@ from unav_ros.localization.config import LocalizerConfig
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-DECLARE = re.compile(r"declare\(self, '(\w+)', ([^,]+),")
+DECLARE = re.compile(r"declare\(self,\s*'(\w+)',\s*([^,]+),")
 
 
 def _declared(node: str) -> dict:

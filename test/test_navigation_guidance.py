@@ -226,9 +226,9 @@ def test_next_step_is_from_the_traveller_now(planner):
         'Going to Room 101. Waiting to see where you are']
     g.update_pose(*px(2, 0), 0.0, 1.0)
     assert [p.text for p in g.next_step(1.5)] == ['Walk straight ahead 40 feet']
-    g.update_pose(*px(8, 0), 90.0, 2.0)          # 6 m on, looking south
-    assert [p.text for p in g.next_step(2.5)] == ["Turn left to 9 o'clock, then walk 21 feet"]
-    assert [p.text for p in g.next_step(2.6)] == ["Turn left to 9 o'clock, then walk 21 feet"]
+    g.update_pose(*px(8, 0), 90.0, 3.0)          # 6 m on in 2 s, looking south
+    assert [p.text for p in g.next_step(3.5)] == ["Turn left to 9 o'clock, then walk 21 feet"]
+    assert [p.text for p in g.next_step(3.6)] == ["Turn left to 9 o'clock, then walk 21 feet"]
 
 
 def test_pose_outside_the_map_waits_for_a_better_one(planner):
@@ -239,5 +239,6 @@ def test_pose_outside_the_map_waits_for_a_better_one(planner):
     assert p.message == '!I cannot find a route to Room 110 from here'
     assert g.state == 'waiting'
     assert g.update_pose(*px(10, -5), 0.0, 2.0) == []   # same prompt: rate-limited
-    [p] = g.update_pose(*px(2, 0), 0.0, 3.0)
+    assert g.update_pose(*px(2, 0), 0.0, 3.0) == []     # 9.4 m in 1 s: held back once
+    [p] = g.update_pose(*px(2.5, 0), 0.0, 4.0)          # confirmed by the next pose
     assert p.text.startswith('Route to Room 110, ') and g.state == 'navigating'

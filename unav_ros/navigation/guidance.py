@@ -9,7 +9,11 @@ traveller's own heading, announces arrival within ``arrival_radius_m``,
 re-plans when the traveller strays more than ``off_route_m`` from the route or
 walks back more than ``wrong_way_m`` against it, asks the traveller to turn
 slowly after ``failure_streak`` localization failures in a row, and does not
-repeat the same prompt within ``repeat_interval_s``.
+repeat the same prompt within ``repeat_interval_s``. A pose farther from the
+last one than a walker can go (``pose_jump_slack_m`` plus ``max_walk_speed_mps``
+times the time between them) is held back until ``pose_jump_confirmations``
+poses in a row agree (:mod:`unav_ros.navigation.pose_gate`); ``failure_streak``
+held-back poses in a row are said like failures.
 """
 
 from dataclasses import dataclass
@@ -22,6 +26,7 @@ import numpy as np
 from unav_ros.navigation import wording
 from unav_ros.navigation.instructions import (arrival_sentence, Leg, relative_hour,
                                               route_legs)
+from unav_ros.navigation.pose_gate import PoseGate
 from unav_ros.navigation.route import Route, RouteError, RoutePlanner
 from unav_ros.status import NO_CAMERA_IMAGES
 
@@ -47,6 +52,9 @@ class GuidanceConfig:
     merge_deg: float = 15.0
     simplify_m: float = 0.5
     min_leg_m: float = 3.0
+    max_walk_speed_mps: float = 2.0
+    pose_jump_slack_m: float = 3.0
+    pose_jump_confirmations: int = 2
 
     def check(self) -> 'GuidanceConfig':
         """Return self if every threshold is sensible; raise ValueError naming the bad one."""
@@ -55,11 +63,12 @@ class GuidanceConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
         for name in ('look_ahead_m', 'repeat_interval_s', 'replan_interval_s', 'merge_deg',
-                     'simplify_m', 'min_leg_m'):
+                     'simplify_m', 'min_leg_m', 'max_walk_speed_mps', 'pose_jump_slack_m'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
-        if self.failure_streak < 1:
-            raise ValueError(f'failure_streak must be >= 1, got {self.failure_streak}')
+        for name in ('failure_streak', 'pose_jump_confirmations'):
+            if getattr(self, name) < 1:
+                raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
         return self
 
 
@@ -99,6 +108,9 @@ class Guidance:
         self._last_replan = -math.inf
         self._last_said: Dict[str, Tuple[str, float]] = {}
         self._last_step: Optional[Prompt] = None
+        self._gate = PoseGate(self.config.max_walk_speed_mps, self.config.pose_jump_slack_m,
+                              self.config.pose_jump_confirmations)
+        self.held_back = 0   # poses in a row the gate held back
 
     # --- requests ------------------------------------------------------------------------
 
@@ -170,6 +182,17 @@ class Guidance:
     def update_pose(self, x_px: float, y_px: float, heading_deg: float,
                     now: float) -> List[Prompt]:
         """Take a localized pose (floor-plan pixels, heading in deg) and return prompts."""
+        mpp = self.planner.meters_per_pixel
+        if not self._gate.admit(x_px * mpp, y_px * mpp, now):
+            self.held_back += 1
+            LOG.info('holding back a pose %.1f m from the last one (%d in a row)',
+                     self._gate.distance_m(x_px * mpp, y_px * mpp), self.held_back)
+            if self.held_back >= self.config.failure_streak and \
+                    self.state in (WAITING, NAVIGATING):
+                return self._say([Prompt(wording.localization_lost(), urgent=True,
+                                         kind='lost')], now)
+            return []
+        self.held_back = 0
         self.position_px = np.array([x_px, y_px], dtype=np.float64)
         self.heading_deg = float(heading_deg)
         self.failures = 0

@@ -56,6 +56,15 @@ class PlannerNode(Node):
                                       'Least time between two re-plans, seconds'),
             failure_streak=declare(self, 'failure_streak', d.failure_streak,
                                    'Localization failures in a row before asking to turn'),
+            max_walk_speed_mps=declare(self, 'max_walk_speed_mps', d.max_walk_speed_mps,
+                                       'Fastest plausible walk, m/s; a pose out of reach of '
+                                       'the last one is held back'),
+            pose_jump_slack_m=declare(self, 'pose_jump_slack_m', d.pose_jump_slack_m,
+                                      'Localization error allowed on top of the walk, metres'),
+            pose_jump_confirmations=declare(self, 'pose_jump_confirmations',
+                                            d.pose_jump_confirmations,
+                                            'Agreeing poses in a row before a jump is believed '
+                                            '(1: believe every pose)'),
         )
         destination = declare(self, 'destination', '',
                               'Destination to guide to from start-up (empty: wait for one)')
