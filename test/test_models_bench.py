@@ -7,7 +7,7 @@ import pytest
 
 from unav_ros.bench.common import format_table, time_calls
 from unav_ros.bench.pose_accuracy import (epipolar_summary, estimate_relative_pose,
-                                          rotation_angle_deg, sampson_errors_px,
+                                          POSE_METHODS, rotation_angle_deg, sampson_errors_px,
                                           scale_intrinsics)
 from unav_ros.cli import main
 
@@ -55,7 +55,7 @@ def test_relative_pose_and_sampson_error_on_exact_geometry():
     rng = np.random.default_rng(0)
     K = np.array([[500.0, 0, 320], [0, 500, 180], [0, 0, 1]])
     p0, p1, R, t = _synthetic_views(rng, K)
-    for method in ('pycolmap', 'opencv'):
+    for method in POSE_METHODS:
         R_est, t_est, inliers = estimate_relative_pose(p0, p1, K, K, method=method)
         assert rotation_angle_deg(R_est.T @ R) < 0.1 and inliers > 290, method
         assert np.degrees(np.arccos(np.clip(t_est @ t / np.linalg.norm(t_est) /

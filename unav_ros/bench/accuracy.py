@@ -70,9 +70,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f'comma-separated extractor+matcher pairs (default: all of '
                              f'{", ".join(COMBOS)})')
     parser.add_argument('--width', type=int, default=640, help='ScanNet image width')
-    parser.add_argument('--pose-method', default='pycolmap', choices=('pycolmap', 'opencv'),
-                        help='essential-matrix estimator: pycolmap LO-RANSAC (default) or '
-                             "OpenCV RANSAC (SuperGlue's protocol)")
+    parser.add_argument('--pose-method', default='pycolmap',
+                        choices=('pycolmap', 'opencv', 'magsac'),
+                        help='essential-matrix estimator: pycolmap LO-RANSAC (default), '
+                             "OpenCV RANSAC (SuperGlue's protocol) or OpenCV MAGSAC++")
     parser.add_argument('--pose-threshold', type=float, default=2.0,
                         help='essential-matrix inlier threshold in pixels (default 2; '
                              "SuperGlue's protocol uses 1)")

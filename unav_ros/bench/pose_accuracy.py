@@ -75,7 +75,7 @@ def rotation_angle_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(cos)))
 
 
-POSE_METHODS = ('pycolmap', 'opencv')
+POSE_METHODS = ('pycolmap', 'opencv', 'magsac')
 
 
 def estimate_relative_pose(pts0: np.ndarray, pts1: np.ndarray, K0: np.ndarray, K1: np.ndarray,
@@ -87,10 +87,13 @@ def estimate_relative_pose(pts0: np.ndarray, pts1: np.ndarray, K0: np.ndarray, K
     'pycolmap' (default): ``pycolmap.estimate_essential_matrix``, LO-RANSAC on the
     5-point solver with the error threshold in pixels. 'opencv': SuperGlue's
     evaluation protocol, ``cv2.findEssentialMat`` RANSAC on normalised coordinates
-    (threshold divided by the mean focal length), then ``cv2.recoverPose``.
+    (threshold divided by the mean focal length), then ``cv2.recoverPose``. 'magsac':
+    the same with OpenCV's MAGSAC++ (``cv2.USAC_MAGSAC``) in place of RANSAC.
     On the ScanNet pairs (``unav bench accuracy --pose-method``) LO-RANSAC at 2 px
     took XFeat + mutual NN from 1/15 to 4/15 within 10 deg; for the learned matchers
     the two methods differ by about as much as RANSAC's sampling noise (+-1-2 pairs).
+    MAGSAC++ at 1 px took XFeat + LighterGlue (rotation search) from 5/15 to 7/15 but
+    XFeat + mutual NN from 6/15 to 4/15: no method wins for every matcher.
     """
     if method not in POSE_METHODS:
         raise ValueError(f'unknown pose method {method!r} (one of {", ".join(POSE_METHODS)})')
@@ -102,8 +105,13 @@ def estimate_relative_pose(pts0: np.ndarray, pts1: np.ndarray, K0: np.ndarray, K
     n1 = cv2.undistortPoints(pts1.reshape(-1, 1, 2).astype(np.float64), K1, None).reshape(-1, 2)
     focal = np.mean([K0[0, 0], K0[1, 1], K1[0, 0], K1[1, 1]])
     try:
-        E, mask = cv2.findEssentialMat(n0, n1, np.eye(3), method=cv2.RANSAC, prob=0.99999,
-                                       threshold=threshold_px / focal)
+        if method == 'magsac':
+            E, mask = cv2.findEssentialMat(n0, n1, np.eye(3), method=cv2.USAC_MAGSAC,
+                                           prob=0.99999, threshold=threshold_px / focal,
+                                           maxIters=10000)
+        else:
+            E, mask = cv2.findEssentialMat(n0, n1, np.eye(3), method=cv2.RANSAC,
+                                           prob=0.99999, threshold=threshold_px / focal)
     except cv2.error:  # degenerate samples (e.g. all points nearly identical)
         return None
     if E is None:
