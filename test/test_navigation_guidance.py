@@ -117,7 +117,7 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
     w.walk(15.0, np.arange(0.0, 9.1, 1.0), 90.0)        # south to the room
     assert w.said == [
         'Going to Room 101. Waiting to see where you are',
-        'Route to Room 101, 65 feet. Walk straight ahead 40 feet',
+        '!Route to Room 101, 65 feet. Walk straight ahead 40 feet',
         '!You are going the wrong way. Turn around, then walk 34 feet',
         'In 11 feet, turn right',
         "Turn right to 3 o'clock, then walk 27 feet",
@@ -242,3 +242,20 @@ def test_pose_outside_the_map_waits_for_a_better_one(planner):
     assert g.update_pose(*px(2, 0), 0.0, 3.0) == []     # 9.4 m in 1 s: held back once
     [p] = g.update_pose(*px(2.5, 0), 0.0, 4.0)          # confirmed by the next pose
     assert p.text.startswith('Route to Room 110, ') and g.state == 'navigating'
+
+
+def test_route_start_is_not_replaced_in_the_speech_queue_by_the_next_step(planner):
+    """The speech is busy: the route start waits, then the look-ahead comes; both are said."""
+    from unav_ros.speech.prompt_queue import PromptQueue
+    queue = PromptQueue()
+    g = Guidance(planner)
+    w = Walker(g)
+    w.walk(2.0, 0.0, 0.0)
+    for p in g.set_destination('Room 101', w.t):
+        queue.put(p.message)
+    w.walk(np.arange(3.0, 12.1, 1.0), 0.0, 0.0)       # nothing taken from the queue yet
+    for message in w.said:
+        queue.put(message)
+    assert w.said == ['In 11 feet, turn right']
+    assert queue.pending() == ['Route to Room 101, 65 feet. Walk straight ahead 40 feet',
+                               'In 11 feet, turn right']

@@ -92,7 +92,7 @@ def test_planner_node_guides_to_a_destination(t_map, tmp_path, ros_domain, ros_c
     assert [s.data for s in said] == [
         'I do not know Rom 101. Did you mean Room 101 or Room 110?',
         'Going to Room 101. Waiting to see where you are',
-        'Route to Room 101, 65 feet. Walk straight ahead 40 feet',
+        '!Route to Room 101, 65 feet. Walk straight ahead 40 feet',
         '!I cannot see where you are. Please turn slowly.',
         'Walk straight ahead 40 feet',             # {"command": "next"}
         'In 11 feet, turn right',

@@ -228,8 +228,10 @@ class Guidance:
         first = wording.turn_then_walk(relative_hour(self.heading_deg, self.legs[0].heading_deg),
                                        self.legs[0].length_m, self.config.units)
         if why == 'start':
+            # urgent, like a re-plan: the answer to the traveller's choice must not be
+            # replaced in the speech queue by the next step before it is spoken
             text = wording.route_start(route.place.name, route.length_m, first, self.config.units)
-            return self._say([self._step(Prompt(text))], now)
+            return self._say([self._step(Prompt(text, urgent=True))], now)
         return self._say([self._step(Prompt(_REPLAN_WORDING[why](first), urgent=True,
                                             kind='replan'))], now)
 

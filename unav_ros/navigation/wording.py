@@ -3,9 +3,10 @@ Every sentence the navigation speaks, in one place so it can be translated.
 
 Directions are clock positions relative to the traveller's heading (12 o'clock
 straight ahead, 3 o'clock to the right); distances are spoken in feet by
-default or in meters. Urgent prompts (arrival, off route, lost localization)
-carry :data:`URGENT_PREFIX`, which the speech node strips and treats as
-"interrupt what you are saying".
+default or in meters. Urgent prompts (route start, re-plan, arrival, lost
+localization) carry :data:`URGENT_PREFIX`, which the speech node strips: they go
+ahead of queued navigation prompts and a newer prompt never replaces them
+(:mod:`unav_ros.speech.prompt_queue`).
 """
 
 from typing import Optional, Sequence
