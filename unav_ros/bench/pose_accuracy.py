@@ -105,13 +105,10 @@ def estimate_relative_pose(pts0: np.ndarray, pts1: np.ndarray, K0: np.ndarray, K
     n1 = cv2.undistortPoints(pts1.reshape(-1, 1, 2).astype(np.float64), K1, None).reshape(-1, 2)
     focal = np.mean([K0[0, 0], K0[1, 1], K1[0, 0], K1[1, 1]])
     try:
-        if method == 'magsac':
-            E, mask = cv2.findEssentialMat(n0, n1, np.eye(3), method=cv2.USAC_MAGSAC,
-                                           prob=0.99999, threshold=threshold_px / focal,
-                                           maxIters=10000)
-        else:
-            E, mask = cv2.findEssentialMat(n0, n1, np.eye(3), method=cv2.RANSAC,
-                                           prob=0.99999, threshold=threshold_px / focal)
+        estimator = {'method': cv2.USAC_MAGSAC, 'maxIters': 10000} if method == 'magsac' \
+            else {'method': cv2.RANSAC}
+        E, mask = cv2.findEssentialMat(n0, n1, np.eye(3), prob=0.99999,
+                                       threshold=threshold_px / focal, **estimator)
     except cv2.error:  # degenerate samples (e.g. all points nearly identical)
         return None
     if E is None:

@@ -174,24 +174,17 @@ class Guidance:
         if reason == NO_CAMERA_IMAGES:
             return self._say([Prompt(wording.camera_stopped(), urgent=True, kind='camera')], now)
         self.failures += 1
-        if self.failures >= self.config.failure_streak and self.state in (WAITING, NAVIGATING):
-            return self._say([Prompt(wording.localization_lost(), urgent=True, kind='lost')],
-                             now)
-        return []
+        return self._lost_after(self.failures, now)
 
     def update_pose(self, x_px: float, y_px: float, heading_deg: float,
                     now: float) -> List[Prompt]:
         """Take a localized pose (floor-plan pixels, heading in deg) and return prompts."""
-        mpp = self.planner.meters_per_pixel
-        if not self._gate.admit(x_px * mpp, y_px * mpp, now):
+        x_m, y_m = x_px * self.planner.meters_per_pixel, y_px * self.planner.meters_per_pixel
+        if not self._gate.admit(x_m, y_m, now):
             self.held_back += 1
             LOG.info('holding back a pose %.1f m from the last one (%d in a row)',
-                     self._gate.distance_m(x_px * mpp, y_px * mpp), self.held_back)
-            if self.held_back >= self.config.failure_streak and \
-                    self.state in (WAITING, NAVIGATING):
-                return self._say([Prompt(wording.localization_lost(), urgent=True,
-                                         kind='lost')], now)
-            return []
+                     self._gate.distance_m(x_m, y_m), self.held_back)
+            return self._lost_after(self.held_back, now)
         self.held_back = 0
         self.position_px = np.array([x_px, y_px], dtype=np.float64)
         self.heading_deg = float(heading_deg)
@@ -309,6 +302,13 @@ class Guidance:
         near = np.flatnonzero(d <= d.min() + 0.5)
         i = near[np.argmin(np.abs(along[near] - self._best_m))]
         return float(along[i]), float(d[i])
+
+    def _lost_after(self, streak: int, now: float) -> List[Prompt]:
+        """Ask the traveller to turn slowly once ``streak`` reaches ``failure_streak``."""
+        if streak >= self.config.failure_streak and self.state in (WAITING, NAVIGATING):
+            return self._say([Prompt(wording.localization_lost(), urgent=True, kind='lost')],
+                             now)
+        return []
 
     def _step(self, prompt: Prompt) -> Prompt:
         self._last_step = prompt
