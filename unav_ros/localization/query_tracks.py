@@ -17,7 +17,7 @@ from typing import Sequence, Tuple
 
 import numpy as np
 
-from unav_ros.mapping.triangulation import _projection_errors
+from unav_ros.mapping.triangulation import projection_errors
 
 
 def triangulate_query_matches(matches: Sequence[np.ndarray], rows: Sequence[int],
@@ -51,8 +51,8 @@ def triangulate_query_matches(matches: Sequence[np.ndarray], rows: Sequence[int]
     cos = np.einsum('ij,ij->i', da, db)
     ok = (sa > 0) & (sb > 0) & (cos <= np.cos(np.radians(min_angle_deg)))
     # the mapping's reprojection (NaN behind a camera, which fails the test)
-    ok &= _projection_errors(x, poses[view[a]], intr[view[a]], uv[a]) <= max_error_px
-    ok &= _projection_errors(x, poses[view[b]], intr[view[b]], uv[b]) <= max_error_px
+    ok &= projection_errors(x, poses[view[a]], intr[view[a]], uv[a]) <= max_error_px
+    ok &= projection_errors(x, poses[view[b]], intr[view[b]], uv[b]) <= max_error_px
     if not ok.any():
         return empty
     qa, x, cos = q[a][ok], x[ok], cos[ok]

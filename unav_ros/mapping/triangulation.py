@@ -139,12 +139,12 @@ def reprojection_errors(xyz: np.ndarray, pose: np.ndarray, intrinsics: np.ndarra
     """Return pixel distances between keypoints (M, 2) and projected points (M, 3) in a view."""
     xyz = np.asarray(xyz, np.float64).reshape(-1, 3)
     n = len(xyz)
-    return _projection_errors(xyz, np.broadcast_to(pose, (n, 3, 4)),
-                              np.broadcast_to(intrinsics, (n, 6)), keypoints)
+    return projection_errors(xyz, np.broadcast_to(pose, (n, 3, 4)),
+                             np.broadcast_to(intrinsics, (n, 6)), keypoints)
 
 
-def _projection_errors(xyz: np.ndarray, poses: np.ndarray, intrinsics: np.ndarray,
-                       points: np.ndarray) -> np.ndarray:
+def projection_errors(xyz: np.ndarray, poses: np.ndarray, intrinsics: np.ndarray,
+                      points: np.ndarray) -> np.ndarray:
     """Row-wise reprojection errors: point xyz[l] in view (poses[l], intrinsics[l])."""
     p = np.einsum('lji,lj->li', poses[:, :, :3], xyz - poses[:, :, 3])
     z = np.where(p[:, 2] > 1e-9, p[:, 2], np.nan)
@@ -208,8 +208,8 @@ def triangulate(keypoints: Sequence[np.ndarray], descriptors_of: Callable[[int],
         if inl.sum() < 2:
             continue
         xyz = np.asarray(result['xyz'], np.float64).reshape(3)
-        err = _projection_errors(np.broadcast_to(xyz, (int(inl.sum()), 3)), poses[views[inl]],
-                                 intrinsics[views[inl]], pts[inl])
+        err = projection_errors(np.broadcast_to(xyz, (int(inl.sum()), 3)), poses[views[inl]],
+                                intrinsics[views[inl]], pts[inl])
         good = np.isfinite(err) & (err <= max_reprojection_px)
         if good.sum() < 2:
             continue
