@@ -10,6 +10,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 SHARED_DATA = Path(__file__).resolve().parents[2] / 'shared' / 'data'
 
 
+def pytest_collection_modifyitems(items):
+    """Mark every test that needs the accuracy map, so ``-m 'not accuracy_map'`` skips it."""
+    for item in items:
+        if 'accuracy_map' in getattr(item, 'fixturenames', ()):
+            item.add_marker(pytest.mark.accuracy_map)
+
+
 @pytest.fixture
 def ros_domain():
     """Give this test a private ROS_DOMAIN_ID."""

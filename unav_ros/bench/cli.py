@@ -18,6 +18,9 @@ BENCHMARKS = {
                  'localization latency per stage (median, p90) and peak memory'),
     'runtime': ('unav_ros.bench.runtime',
                 'four-node latency (image stamp -> pose, -> instruction), CPU and memory'),
+    'synthetic': ('unav_ros.bench.synthetic',
+                  'synthetic-building accuracy per seed under perturbations (threads, RANSAC '
+                  'seed, landmark jitter, rebuild)'),
     'voice': ('unav_ros.voice.bench', 'voice command accuracy and latency per utterance'),
 }
 

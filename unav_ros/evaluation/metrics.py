@@ -21,6 +21,8 @@ from unav_ros.geometry import heading_difference_deg
 M_PER_FT = 0.3048
 WITHIN_M = 1.0
 WITHIN_DEG = 10.0
+# the localization benchmarks' (position m, heading deg) bins, e.g. Aachen / InLoc
+POSE_BINS = ((0.25, 2.0), (0.5, 5.0), (1.0, 10.0))
 
 
 def m_to_ft(value_m: Optional[float]) -> Optional[float]:
@@ -108,6 +110,23 @@ def summarize(samples: Sequence[Sample], within_m: float = WITHIN_M,
         'within_m': near / n if n else None, 'within_m_deg': near_aligned / n if n else None,
         'thresholds': {'within_m': within_m, 'within_deg': within_deg},
     }
+
+
+def pose_shares(samples: Sequence[Sample],
+                bins: Sequence[Sequence[float]] = POSE_BINS) -> Dict[str, Optional[float]]:
+    """
+    Share of all samples within each (metres, degrees) bin, position and heading both.
+
+    :returns: e.g. ``{'0.25m_2deg': 0.8, '0.5m_5deg': 0.9, '1m_10deg': 0.93}`` (keys
+        drop trailing zeros); None when there are no samples.
+    """
+    n = len(samples)
+    out: Dict[str, Optional[float]] = {}
+    for metres, degrees in bins:
+        hits = sum(1 for s in samples if s.localized and s.location_error_m <= metres
+                   and s.direction_error_deg <= degrees)
+        out[f'{metres:g}m_{degrees:g}deg'] = hits / n if n else None
+    return out
 
 
 def points_in_order(samples: Sequence[Sample]) -> List[str]:

@@ -39,7 +39,13 @@ class LocalizerConfig:
     ``pnp_candidates``: 'accepted' (those the location rule used) or 'matched' (every
     candidate with more than ``fallback_matches``). A focal length whose horizontal field
     of view falls outside [``min_fov_deg``, ``max_fov_deg``] is replaced by the one of
-    ``initial_fov_deg`` and the pose estimated again with it fixed. With
+    ``initial_fov_deg`` and the pose estimated again with it fixed. LO-RANSAC runs
+    ``pnp_ransac_runs`` times (seeds from ``ransac_seed``) and the pose with most inliers
+    wins: one run's free focal length is often a worse hypothesis than another run finds
+    (synthetic building, seed 0: 26 -> 28 of 30 queries within 1 m together with the weak
+    poses below). A pose needs ``pnp_min_inliers``; when even the last K of the
+    escalation gives none, the pose with most inliers (at least ``pnp_weak_min_inliers``)
+    seen along the way is used, still subject to the published-position rule below. With
     ``refine_local_map`` (off by default: it changed nothing on the synthetic accuracy map
     and made the ORB test map's walk worse, median 0.75 -> 1.07 m) the first pose is
     refined against the local map
@@ -68,6 +74,11 @@ class LocalizerConfig:
     models' default) is 1 because two threads on two busy cores spin: on this shared
     2-core machine a query took 136 ms median with one thread and 2.6 s with two.
 
+    Repeatability: ``ransac_seed`` seeds pycolmap's LO-RANSAC and orders the matches
+    given to OpenCV's verification (0: their natural order), so one image, map and seed
+    always give the same result; other seeds show the spread a different RANSAC draw
+    causes (``unav bench synthetic``).
+
     Evolution (off by default): a localization with at least ``evolution_min_inliers``
     PnP inliers, ``evolution_max_disagreement_m`` agreement and no reference view within
     ``evolution_min_spacing_m`` / ``evolution_min_heading_deg`` joins the map, up to
@@ -91,8 +102,11 @@ class LocalizerConfig:
     verification: str = 'fundamental'
     verification_px: float = 3.0
     verification_confidence: float = 0.999
+    ransac_seed: int = 0
     pnp_max_error_px: float = 8.0
     pnp_min_inliers: int = 30
+    pnp_weak_min_inliers: int = 15
+    pnp_ransac_runs: int = 3
     pnp_max_disagreement_m: float = 5.0
     pnp_candidates: str = 'matched'
     position_rule: str = 'auto'
@@ -127,17 +141,20 @@ class LocalizerConfig:
     def __post_init__(self) -> None:
         """Check every option; raise ConfigError naming the first bad one."""
         for name in ('top_k', 'k_step', 'k_max', 'ivf_probe', 'pnp_min_inliers',
-                     'pnp_seed_min_inliers',
+                     'pnp_seed_min_inliers', 'pnp_weak_min_inliers', 'pnp_ransac_runs',
                      'min_image_side'):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f'{name} must be >= 1, got {getattr(self, name)}')
         for name in ('min_matches', 'fallback_matches', 'ivf_lists', 'max_image_side',
-                     'num_threads', 'evolution_min_inliers', 'evolution_max_views',
+                     'num_threads', 'ransac_seed', 'evolution_min_inliers', 'evolution_max_views',
                      'triangulation_min_matches'):
             if int(getattr(self, name)) < 0:
                 raise ConfigError(f'{name} must be >= 0, got {getattr(self, name)}')
         if self.k_max < self.top_k:
             raise ConfigError(f'k_max ({self.k_max}) must be >= top_k ({self.top_k})')
+        if self.pnp_weak_min_inliers > self.pnp_min_inliers:
+            raise ConfigError(f'pnp_weak_min_inliers ({self.pnp_weak_min_inliers}) must be <= '
+                              f'pnp_min_inliers ({self.pnp_min_inliers})')
         if self.fallback_matches > self.min_matches:
             raise ConfigError(f'fallback_matches ({self.fallback_matches}) must be <= '
                               f'min_matches ({self.min_matches})')

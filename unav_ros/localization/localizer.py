@@ -184,19 +184,25 @@ class Localizer:
             reason = ('no similar place in the map' if best < NO_SIMILAR_PLACE_MATCHES
                       else f'not enough matches (best {best}, need > {cfg.fallback_matches})')
             return LocalizationResult.failure(reason, candidates=candidates, k_used=selection.k)
+        weak = None  # the pose with most inliers below pnp_min_inliers, kept as a last resort
         while True:
             with _timer(timings, 'pnp'):
                 pnp, q_idx, lm_ids = self._pose(query, feats, selection, matched, rows)
             if cfg.refine_local_map and pnp.ok:
                 with _timer(timings, 'refine'):
                     pnp, q_idx, lm_ids = self._refine(query, feats, pnp, q_idx, lm_ids)
+            strong = pnp.ok and pnp.num_inliers >= cfg.pnp_min_inliers
+            if pnp.ok and not strong and (weak is None or pnp.num_inliers > weak[0].num_inliers):
+                weak = (pnp, q_idx, lm_ids, selection)
             end = min(len(matched) + cfg.k_step, cfg.k_max, len(rows))
-            if pnp.ok or not cfg.pnp_escalation or end <= len(matched):
+            if strong or not cfg.pnp_escalation or end <= len(matched):
                 break
             # no pose: match the next k_step candidates too and apply the rule again
             count(len(matched), end)
             selection = select_candidates([len(m) for m in matched], cfg.min_matches,
                                           cfg.fallback_matches)
+        if not strong and weak is not None:
+            pnp, q_idx, lm_ids, selection = weak
         candidates = [(names[int(r)], len(m)) for r, m in zip(rows, matched)]
         result = self._compose(query, feats, selection, rows, matched, candidates, pnp, q_idx)
         if cfg.evolution and pnp.ok:
@@ -217,7 +223,8 @@ class Localizer:
                 idx = m.indices
                 keep = verify_matches(feats.keypoints[idx[:, 0]], ref.keypoints[idx[:, 1]],
                                       self.config.verification, self.config.verification_px,
-                                      self.config.verification_confidence)
+                                      self.config.verification_confidence,
+                                      self.config.ransac_seed)
                 out.append(idx[keep])
         return out
 
@@ -248,11 +255,12 @@ class Localizer:
             lm_ids = np.concatenate([lm_ids, np.full(len(tri_q), -1, np.int64)])
             xyz = np.concatenate([xyz, tri_xyz])
         w, _ = query.size
-        min_inliers = (min(cfg.pnp_seed_min_inliers, cfg.pnp_min_inliers)
-                       if cfg.refine_local_map else cfg.pnp_min_inliers)
+        min_inliers = (min(cfg.pnp_seed_min_inliers, cfg.pnp_weak_min_inliers)
+                       if cfg.refine_local_map else cfg.pnp_weak_min_inliers)
         pnp = estimate_pose(feats.keypoints[q_idx], xyz, query.size,
                             focal_from_fov(w, cfg.initial_fov_deg), cfg.pnp_max_error_px,
-                            min_inliers, (cfg.min_fov_deg, cfg.max_fov_deg))
+                            min_inliers, (cfg.min_fov_deg, cfg.max_fov_deg), cfg.ransac_seed,
+                            cfg.pnp_ransac_runs)
         return pnp, q_idx, lm_ids
 
     def _refine(self, query: QueryImage, feats: Features, pnp: PnPResult, q_idx: np.ndarray,
@@ -270,9 +278,9 @@ class Localizer:
                                       query.size, options)
         if refined is not pnp:
             pnp, q_idx, lm_ids = refined, kp, lm
-        if pnp.num_inliers < cfg.pnp_min_inliers:  # a seed pose that refinement did not confirm
+        if pnp.num_inliers < cfg.pnp_weak_min_inliers:  # a seed pose refinement did not confirm
             pnp = PnPResult(False, f'camera pose has too few inliers ({pnp.num_inliers} < '
-                            f'{cfg.pnp_min_inliers}) after local-map refinement',
+                            f'{cfg.pnp_weak_min_inliers}) after local-map refinement',
                             num_inliers=pnp.num_inliers, focal_px=pnp.focal_px)
         return pnp, q_idx, lm_ids
 

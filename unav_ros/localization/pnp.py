@@ -64,7 +64,8 @@ def pool_correspondences(matches: Sequence[np.ndarray],
 def estimate_pose(points2d: np.ndarray, points3d: np.ndarray, image_size: Tuple[int, int],
                   initial_focal_px: float, max_error_px: float = 8.0,
                   min_inliers: int = 30,
-                  fov_range_deg: Tuple[float, float] = FOV_RANGE_DEG) -> PnPResult:
+                  fov_range_deg: Tuple[float, float] = FOV_RANGE_DEG,
+                  ransac_seed: int = 0, runs: int = 1) -> PnPResult:
     """
     Estimate the camera pose and focal length; never raises on degenerate input.
 
@@ -75,21 +76,28 @@ def estimate_pose(points2d: np.ndarray, points3d: np.ndarray, image_size: Tuple[
     and on the synthetic building such poses were metres off with focal lengths 2-3
     times the truth.
 
+    With ``runs`` > 1, LO-RANSAC runs that many times with different seeds and the pose
+    with the most inliers wins (ties: the first run). One run's focal length often lands
+    on a worse hypothesis than its own inlier count could find: on the synthetic
+    building, queries whose single run gave 1.5 m / 164 inliers (FOV 109 deg, truth
+    59) got 0.03 m / 182 inliers from another seed.
+
     :param points2d: (P, 2) OpenCV pixel coordinates in an image of ``image_size`` (w, h).
     :param points3d: (P, 3) map points.
+    :param ransac_seed: seed of the first run; run k uses ``ransac_seed * runs + k``, so
+        that the same inputs and seed give the same pose and two seeds share no draw.
     """
     p2 = np.asarray(points2d, np.float64).reshape(-1, 2)
     p3 = np.asarray(points3d, np.float64).reshape(-1, 3)
     if len(p2) < max(MIN_CORRESPONDENCES, min_inliers):
         return PnPResult(False, f'too few 2D-3D matches for a pose ({len(p2)})')
-    w, _ = image_size
-    result = _absolute_pose(p2, p3, image_size, initial_focal_px, max_error_px, True)
-    if result.ok:
-        fov = np.degrees(2.0 * np.arctan(w / (2.0 * result.focal_px)))
-        if not fov_range_deg[0] <= fov <= fov_range_deg[1]:
-            LOG.debug('focal %.0f px (fov %.0f deg) outside %s: fixing it at %.0f px',
-                      result.focal_px, fov, fov_range_deg, initial_focal_px)
-            result = _absolute_pose(p2, p3, image_size, initial_focal_px, max_error_px, False)
+    result = None
+    for k in range(max(1, int(runs))):
+        trial = _pose_with_fov_check(p2, p3, image_size, initial_focal_px, max_error_px,
+                                     fov_range_deg, int(ransac_seed) * max(1, int(runs)) + k)
+        if result is None or (trial.ok and (not result.ok
+                                            or trial.num_inliers > result.num_inliers)):
+            result = trial
     if result.ok and result.num_inliers < min_inliers:
         return PnPResult(False, f'camera pose has too few inliers ({result.num_inliers} < '
                          f'{min_inliers})', num_inliers=result.num_inliers,
@@ -97,8 +105,25 @@ def estimate_pose(points2d: np.ndarray, points3d: np.ndarray, image_size: Tuple[
     return result
 
 
+def _pose_with_fov_check(p2: np.ndarray, p3: np.ndarray, image_size: Tuple[int, int],
+                         initial_focal_px: float, max_error_px: float,
+                         fov_range_deg: Tuple[float, float], seed: int) -> PnPResult:
+    """One LO-RANSAC run with the focal free; again with it fixed when its FOV is implausible."""
+    w, _ = image_size
+    result = _absolute_pose(p2, p3, image_size, initial_focal_px, max_error_px, True, seed)
+    if result.ok:
+        fov = np.degrees(2.0 * np.arctan(w / (2.0 * result.focal_px)))
+        if not fov_range_deg[0] <= fov <= fov_range_deg[1]:
+            LOG.debug('focal %.0f px (fov %.0f deg) outside %s: fixing it at %.0f px',
+                      result.focal_px, fov, fov_range_deg, initial_focal_px)
+            result = _absolute_pose(p2, p3, image_size, initial_focal_px, max_error_px, False,
+                                    seed)
+    return result
+
+
 def _absolute_pose(p2: np.ndarray, p3: np.ndarray, image_size: Tuple[int, int],
-                   focal_px: float, max_error_px: float, estimate_focal: bool) -> PnPResult:
+                   focal_px: float, max_error_px: float, estimate_focal: bool,
+                   ransac_seed: int = 0) -> PnPResult:
     """Run pycolmap's LO-RANSAC + refinement once (focal estimated and refined, or fixed)."""
     import pycolmap
     w, h = image_size
@@ -107,7 +132,7 @@ def _absolute_pose(p2: np.ndarray, p3: np.ndarray, image_size: Tuple[int, int],
     estimation = pycolmap.AbsolutePoseEstimationOptions()
     estimation.estimate_focal_length = estimate_focal
     estimation.ransac.max_error = float(max_error_px)
-    estimation.ransac.random_seed = 0
+    estimation.ransac.random_seed = int(ransac_seed)
     refinement = pycolmap.AbsolutePoseRefinementOptions()
     refinement.refine_focal_length = estimate_focal
     refinement.refine_extra_params = False
