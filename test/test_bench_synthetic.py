@@ -23,7 +23,7 @@ from unav_ros.localization.verification import verify_matches
 
 @pytest.fixture
 def bench_cache(tmp_path, small_site, small_map):
-    """A bench cache that already holds the session's small site and ORB map."""
+    """Return a bench cache that already holds the session's small site and ORB map."""
     (tmp_path / 'sim').mkdir()
     (tmp_path / 'maps').mkdir()
     os.symlink(small_site, tmp_path / 'sim' / small_site.name)

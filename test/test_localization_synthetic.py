@@ -17,6 +17,7 @@ to 95 deg) and a query with 22 PnP inliers (q07_1, published from the average).
 """
 
 import csv
+import hashlib
 import json
 import math
 
@@ -42,11 +43,16 @@ def query_errors(small_site, accuracy_map):
             return math.hypot(p[0] - truth[0], p[1] - truth[1]) * mpp if p else math.nan
 
         out.append({
+            'image': row['image'], 'answer': (res.ok, res.x_px, res.y_px, res.heading_deg),
             'ok': res.ok, 'reason': res.reason, 'source': res.position_source,
             'published': err((res.x_px, res.y_px)) if res.ok else math.nan,
             'pnp': err(res.pnp_px), 'weighted': err(res.weighted_px),
             'heading': (heading_difference_deg(res.heading_deg, float(row['heading_deg']))
                         if res.ok else math.nan)})
+    # what a second build or a second machine can compare (see test_bench_synthetic.py)
+    digest = hashlib.sha256(repr([q['answer'] for q in out]).encode()).hexdigest()[:16]
+    print(f'accuracy map {accuracy_map.name}: {len(loc.map.landmarks_xyz)} landmarks, '
+          f'{len(loc.map.views)} views; per-query results digest {digest}')
     return out
 
 

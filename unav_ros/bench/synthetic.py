@@ -148,7 +148,7 @@ def build_site_and_map(cache: Path, seed: int, size: str, quick: bool,
 
 
 def compare_maps(a: Path, b: Path) -> List[str]:
-    """Differences between two builds' landmarks and views (empty: identical)."""
+    """Return the differences between two builds' landmarks and views (empty: identical)."""
     from unav_ros.mapfile import load_map
     ma, mb = load_map(a, with_features=True), load_map(b, with_features=True)
     diffs = []
@@ -165,7 +165,7 @@ def compare_maps(a: Path, b: Path) -> List[str]:
 
 
 def compare_records(a: Sequence[Dict[str, Any]], b: Sequence[Dict[str, Any]]) -> List[str]:
-    """Queries whose result differs between two runs (empty: identical)."""
+    """Return the queries whose result differs between two runs (empty: identical)."""
     keys = ('ok', 'x_m', 'y_m', 'heading_deg', 'inliers')
     return [ra['image'] for ra, rb in zip(a, b) if any(ra[k] != rb[k] for k in keys)]
 
