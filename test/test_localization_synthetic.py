@@ -7,13 +7,20 @@ localizer, 640x360 and 640x480, with exposure, blur and noise. ``accuracy_map`` 
 the default-models map (XFeat, LighterGlue landmarks, a view every 30 degrees).
 Targets (issue 6): success >= 95 %, position median <= 0.3 m and p90 <= 1.0 m,
 heading median <= 2 deg. The p90 target is asserted by its nearest-rank definition:
-at least 90 % of all queries (failures count as misses) localized within 1.0 m.
-Measured (30 queries, ``triangulate_matches`` on): 30/30, median 0.063 m, 28/30
-within 1.0 m (p90 0.58 m, linear interpolation), heading median 0.27 deg. Without
-the query-time triangulation it was 27/30 and p90 0.95 m on one build of the map,
-1.27 m on another that differs by one landmark. The two misses left are a pure
-"dolly zoom" (q09_2: one far wall, the inlier count is the same for any FOV from 45
-to 95 deg) and a query with 22 PnP inliers (q07_1, published from the average).
+at least 90 % of all queries (failures count as misses), i.e. 27 of 30, localized
+within 1.0 m.
+
+Measured margin (``unav bench synthetic --seeds 0``, issue 23): with the best of three
+LO-RANSAC runs and weak poses kept as a last resort, 28 of 30 within 1 m on the base
+case and on every perturbation (two extractor threads, RANSAC seeds 1-3, 1 cm landmark
+jitter; 29 with seed 3), median 0.04-0.07 m, heading median 0.18-0.46 deg, all 30
+localized: one query above the 27 needed. Before (one run, no weak poses) the same
+table gave 25-28 of 30 and failed on four of its six rows; the build CI measured (26)
+is its base row, not noise of the build. The base case misses two "dolly zoom" photos
+of one far wall (q05_2 1.17 m, q09_2 2.10 m: every FOV from 45 to 95 deg explains
+their matches about as well, so the focal length and the distance to the wall cannot be
+told); q09_2 misses in every row (1.7-2.1 m), q05_2 in two more (0.46-1.09 m), and
+single rows add q07_0 (3.2 m, RANSAC seed 1) and q04_0 (1.33 m, jitter).
 """
 
 import csv
@@ -45,6 +52,7 @@ def query_errors(small_site, accuracy_map):
         out.append({
             'image': row['image'], 'answer': (res.ok, res.x_px, res.y_px, res.heading_deg),
             'ok': res.ok, 'reason': res.reason, 'source': res.position_source,
+            'inliers': res.num_inliers,
             'published': err((res.x_px, res.y_px)) if res.ok else math.nan,
             'pnp': err(res.pnp_px), 'weighted': err(res.weighted_px),
             'heading': (heading_difference_deg(res.heading_deg, float(row['heading_deg']))
@@ -83,3 +91,16 @@ def test_pnp_beats_the_weighted_average(query_errors):
           f'average median {np.median(weighted):.3f} m')
     assert len(both) >= 20
     assert np.median(pnp) < 0.2 * np.median(weighted)
+
+
+def test_weak_poses_fill_in_where_they_agree(query_errors):
+    """
+    A pose from 15-29 inliers, published because it agrees with the weighted average.
+
+    On seed 0, q07_1 has 29 inliers: before, it was published from the weighted
+    average (1.39 m off); its PnP pose is 0.03 m off.
+    """
+    weak = [q for q in query_errors if q['ok'] and q['source'] == 'pnp' and q['inliers'] < 30]
+    print('weak poses:', [(q['image'], q['inliers'], round(q['published'], 2)) for q in weak])
+    assert weak and all(q['inliers'] >= 15 for q in weak)
+    assert np.median([q['published'] for q in weak]) < 0.5

@@ -45,7 +45,8 @@ class LocalizerConfig:
     (synthetic building, seed 0: 26 -> 28 of 30 queries within 1 m together with the weak
     poses below). A pose needs ``pnp_min_inliers``; when even the last K of the
     escalation gives none, the pose with most inliers (at least ``pnp_weak_min_inliers``)
-    seen along the way is used, still subject to the published-position rule below. With
+    seen along the way is used if it lies inside the weighted average's 95 % region
+    (chi-square on its floor covariance), else the weighted average is published. With
     ``refine_local_map`` (off by default: it changed nothing on the synthetic accuracy map
     and made the ORB test map's walk worse, median 0.75 -> 1.07 m) the first pose is
     refined against the local map

@@ -53,8 +53,9 @@ PathLike = Union[str, os.PathLike]
 MIN_QUERY_KEYPOINTS = 16
 NO_SIMILAR_PLACE_MATCHES = 12
 PNP_SIGMA_FLOOR_M = 0.05
-WEIGHTED_SIGMA_FLOOR_M = 0.5
+WEIGHTED_SIGMA_FLOOR_M = 1.0  # the weighted average was 1.0-1.5 m off (median) on the synthetic buildings
 FALLBACK_SIGMA_M = 1.0
+WEAK_POSE_CHI2 = 5.991  # chi-square quantile, 2 degrees of freedom, 95 %
 
 
 class Localizer:
@@ -302,6 +303,8 @@ class Localizer:
         result.disagreement_m = disagreement if pnp.ok else None
         use_pnp = pnp.ok and (cfg.position_rule == 'pnp' or (
             cfg.position_rule == 'auto' and disagreement <= cfg.pnp_max_disagreement_m))
+        if use_pnp and cfg.position_rule == 'auto' and pnp.num_inliers < cfg.pnp_min_inliers:
+            use_pnp = self._weak_pose_agrees(pnp, pnp_c, weighted_c, selection, accepted_rows)
         result.position_source = 'pnp' if use_pnp else 'weighted'
         if pnp.ok:
             result.cam_to_world = pnp.cam_to_world
@@ -347,6 +350,23 @@ class Localizer:
             pa, pb = apply_floorplan_transform(self.map.T, np.stack([a, b]))
             return float(np.linalg.norm(pa - pb) * self.map.meters_per_pixel)
         return float(np.linalg.norm((a - b)[[0, 2]]))
+
+    def _weak_pose_agrees(self, pnp: PnPResult, pnp_c: np.ndarray, weighted_c: np.ndarray,
+                          selection: Selection, accepted_rows: List[int]) -> bool:
+        """
+        Tell whether a weak pose (few inliers) lies inside the weighted average's 95 % region.
+
+        The floor distance between the two estimates against the weighted average's floor
+        covariance (chi-square, 2 degrees of freedom): a pose from few inliers is taken
+        only where place recognition also puts the camera. The PnP covariance is left
+        out on purpose: a poorly determined pose would otherwise agree with anything.
+        Without a floor plan, the plain disagreement test has already decided.
+        """
+        if self.frame is None or self.map.T is None:
+            return True
+        d = self._floor_jacobian() @ (pnp_c - weighted_c)[[0, 2]]
+        cov = self._covariance(False, pnp, selection, accepted_rows)
+        return float(d @ np.linalg.solve(cov, d)) <= WEAK_POSE_CHI2
 
     def _floor_jacobian(self) -> np.ndarray:
         """Linear map from 3D (x, z) to map-frame metres (x right, y up)."""
