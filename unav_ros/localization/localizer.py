@@ -53,7 +53,7 @@ PathLike = Union[str, os.PathLike]
 MIN_QUERY_KEYPOINTS = 16
 NO_SIMILAR_PLACE_MATCHES = 12
 PNP_SIGMA_FLOOR_M = 0.05
-WEIGHTED_SIGMA_FLOOR_M = 1.0  # the weighted average was 1.0-1.5 m off (median) on the synthetic buildings
+WEIGHTED_SIGMA_FLOOR_M = 1.0  # the weighted average: 1.0-1.5 m median error, synthetic building
 FALLBACK_SIGMA_M = 1.0
 WEAK_POSE_CHI2 = 5.991  # chi-square quantile, 2 degrees of freedom, 95 %
 
