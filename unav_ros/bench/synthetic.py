@@ -122,7 +122,7 @@ def row_figures(samples: Sequence[Sample]) -> Dict[str, Any]:
     s = summarize(samples)
     n = s['count']
     loc, ang = s['location_error_m'], s['direction_error_deg']
-    within = sum(1 for q in samples if q.localized and q.location_error_m <= 1.0)
+    within = round(s['within_m'] * n) if n else 0  # summarize's share within 1 m, as a count
     shares = pose_shares(samples)
     fig = {'success': f'{s["localized"]}/{n}', 'median_m': loc['median'], 'p90_m': loc['p90'],
            'max_m': loc['max'], 'within_1m': f'{within}/{n}',

@@ -91,10 +91,11 @@ def estimate_pose(points2d: np.ndarray, points3d: np.ndarray, image_size: Tuple[
     p3 = np.asarray(points3d, np.float64).reshape(-1, 3)
     if len(p2) < max(MIN_CORRESPONDENCES, min_inliers):
         return PnPResult(False, f'too few 2D-3D matches for a pose ({len(p2)})')
+    runs = max(1, int(runs))
     result = None
-    for k in range(max(1, int(runs))):
+    for k in range(runs):
         trial = _pose_with_fov_check(p2, p3, image_size, initial_focal_px, max_error_px,
-                                     fov_range_deg, int(ransac_seed) * max(1, int(runs)) + k)
+                                     fov_range_deg, int(ransac_seed) * runs + k)
         if result is None or (trial.ok and (not result.ok
                                             or trial.num_inliers > result.num_inliers)):
             result = trial
