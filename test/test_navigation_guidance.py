@@ -124,7 +124,9 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # 4 m past the branch: back round its corner, a taut path (south-west first)
         "!You are off the route. New route: Sharp right to 5 o'clock, then walk 6 feet",
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
-        "Turn left to 9 o'clock, then walk 26 feet",
+        # the turn is said within turn_radius_m (0.75 m) of the corner: this walker is
+        # there already facing south, so the step is straight ahead
+        'Walk straight ahead 26 feet',
         "!You have arrived at Room 101, on your left at 9 o'clock",
     ]
     assert g.replans == 2

@@ -18,6 +18,8 @@ from typing import Any, Dict, List, Optional
 # name -> (module, one-line help). Add a line here when a tool lands.
 COMMANDS = {
     'demo': ('unav_ros.demo', 'run the runtime graph end to end and show what is spoken'),
+    'trial': ('unav_ros.trials.cli', 'closed-loop trials: a simulated traveller follows the '
+              'spoken prompts'),
     'bag': ('unav_ros.bag.cli', 'record, play and make rosbag2 bags (Jazzy format)'),
     'say': ('unav_ros.speech.cli', 'speak a sentence with the configured TTS engine'),
     'sim': ('unav_ros.sim.cli', 'generate the synthetic building with exact ground truth'),

@@ -1,6 +1,14 @@
 """
 ``unav demo``: a traveller's walk through the synthetic building, end to end.
 
+By default a closed-loop trial (:mod:`unav_ros.trials`): a simulated traveller
+starts in the Restroom of the synthetic building (seed 0), asks for Room 102, and
+walks acting on what the speech node says, while the camera at their true pose
+feeds ``localizer_node``. It prints what they heard, the judge's verdict on each
+prompt, the trial's figures and the picture (``trial.png``).
+
+``unav demo --replay``: the open-loop replay of the recorded walk:
+
 1. Generate the synthetic building (cached after the first run).
 2. Build its map (cached).
 3. Turn the traveller's recorded walk into a rosbag2 bag (cached).
@@ -43,9 +51,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='output folder for WAVs and logs (default: a new one in the cache)')
     parser.add_argument('--cache', type=Path, default=DEFAULT_CACHE,
                         help=f'where the building, map and bag are kept (default {DEFAULT_CACHE})')
+    parser.add_argument('--replay', action='store_true',
+                        help='open loop: play the recorded walk into the nodes instead of '
+                             'running a closed-loop trial')
     parser.add_argument('--full-map', action='store_true',
-                        help='build the XFeat map (views every 30 deg) instead of the quick '
-                             'ORB map (6 views per panorama); much slower to build')
+                        help='with --replay: build the XFeat map (views every 30 deg) instead '
+                             'of the quick ORB map (6 views per panorama); much slower')
+    parser.add_argument('--quick-map', action='store_true',
+                        help='closed loop: use the quick ORB map instead of the XFeat map '
+                             '(about 2 min to build instead of 13, much noisier fixes)')
     parser.add_argument('--domain-id', type=int, default=random.randint(1, 100),
                         help='ROS_DOMAIN_ID of the demo graph (discovery stays on localhost)')
 
@@ -113,7 +127,41 @@ def _accuracy(poses, statuses, truth) -> List[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the demo and print what the traveller hears."""
+    """Run the demo: a closed-loop trial, or with ``--replay`` the recorded walk."""
+    return run_replay(args) if args.replay else run_closed_loop(args)
+
+
+def run_closed_loop(args: argparse.Namespace) -> int:
+    """Walk a simulated traveller from the Restroom to Room 102 on what they hear."""
+    from unav_ros.node_runner import ros_env
+    from unav_ros.trials.cli import prepare as prepare_trial, run_batch
+    from unav_ros.trials.runner import TrialSettings
+    from unav_ros.trials.scenario import TrialSpec, walk_heading
+
+    cache = args.cache.expanduser()
+    started = _step('synthetic building (seed 0, small) and its map (built once, cached)')
+    site, map_dir = prepare_trial(cache, 0, 'small', 'quick' if args.quick_map else 'full')
+    _done(started)
+    walk = site.meta['walk']
+    a, b = (site.frame.px_to_m(p) for p in walk['route_px'][:2])
+    spec = TrialSpec(index=0, seed=0, size='small', start_x_m=float(a[0]),
+                     start_y_m=float(a[1]), start_heading_deg=walk_heading(a, b),
+                     destination=walk['goal'], route_m=float(walk['route_length_m']),
+                     fov_deg=70.0, camera_height_m=1.45)
+    out = args.out or cache / 'demo_runs' / time.strftime('%Y%m%d-%H%M%S')
+    os.environ.update(ros_env(args.domain_id))
+    print(f'[demo] traveller in the {walk["start"]}: "Take me to {walk["goal"]}." '
+          '(closed loop: they walk on what they hear; --replay plays the recorded walk)',
+          flush=True)
+    summary = run_batch(site, Path(map_dir), [spec], out, args.domain_id,
+                        TrialSettings(speed=2.0), echo=lambda text: print(text, flush=True))
+    print(f'[demo] picture: {out / spec.name / "trial.png"}; spoken WAVs and their text: '
+          f'{out / spec.name / "wav"}; node logs: {out / spec.name / "logs"}')
+    return 0 if summary.get('success_rate') == 1.0 else 1
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    """Play the recorded walk into the nodes and print what the traveller hears."""
     from geometry_msgs.msg import PoseWithCovarianceStamped
     from std_msgs.msg import String
 

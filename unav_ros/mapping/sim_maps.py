@@ -63,12 +63,19 @@ def site_map_config(site_dir: Union[str, Path], out: Union[str, Path],
 
 
 def code_version() -> str:
-    """Hash of the code a built map depends on (mapping, map format, models, cameras)."""
+    """
+    Hash of the code a built map depends on (mapping, map format, models, cameras).
+
+    Of :mod:`unav_ros.navigation` only what the map build runs (the navigable graph
+    and its wall index): guidance, wording and route planning run on a loaded map, so
+    changing them must not rebuild every cached map (13 minutes each).
+    """
     pkg = Path(__file__).resolve().parents[1]
     digest = hashlib.sha256()
+    navigation = [pkg / 'navigation' / f'{name}.py'
+                  for name in ('distance_field', 'graph', 'segments')]
     sources = (sorted((pkg / 'mapping').glob('*.py')) + sorted((pkg / 'models').glob('*.py'))
-               + sorted((pkg / 'navigation').glob('*.py'))
-               + [pkg / 'mapfile.py', pkg / 'cameras.py', pkg / 'geometry.py'])
+               + navigation + [pkg / 'mapfile.py', pkg / 'cameras.py', pkg / 'geometry.py'])
     for path in sources:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())

@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
             if exc.reason == 'unknown_destination' else wording.unreachable(args.destination)
         print(f'unav route: {text} ({exc})', file=sys.stderr)
         return 1
-    steps = spoken_steps(route, args.heading, args.units)
+    steps = spoken_steps(route, args.heading, args.units, is_clear=mp.planner.is_clear)
     out = route_json(route, mp, args.heading, steps)
     if args.json:
         print(json.dumps(out, indent=2))

@@ -24,8 +24,8 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from unav_ros.navigation import wording
-from unav_ros.navigation.instructions import (arrival_sentence, Leg, relative_hour,
-                                              route_legs)
+from unav_ros.navigation.instructions import (arrival_sentence, heading_between_deg, Leg,
+                                              relative_hour, route_legs)
 from unav_ros.navigation.pose_gate import PoseGate
 from unav_ros.navigation.route import Route, RouteError, RoutePlanner
 from unav_ros.status import NO_CAMERA_IMAGES
@@ -45,7 +45,7 @@ class GuidanceConfig:
     off_route_m: float = 3.0
     wrong_way_m: float = 3.0
     look_ahead_m: float = 4.0
-    turn_radius_m: float = 1.5
+    turn_radius_m: float = 0.75
     repeat_interval_s: float = 10.0
     replan_interval_s: float = 3.0
     failure_streak: int = 3
@@ -147,10 +147,10 @@ class Guidance:
         if self.state != NAVIGATING or not self.legs or self.heading_deg is None:
             return [Prompt(wording.no_route(), kind='status')]
         leg = self.legs[self._leg]
-        left = max(leg.end_m - max(self.progress_m, leg.start_m), 0.0)
-        text = wording.turn_then_walk(relative_hour(self.heading_deg, leg.heading_deg), left,
-                                      self.config.units)
-        return [self._step(Prompt(text))]
+        if leg.end_m - self.progress_m < self.config.turn_radius_m and \
+                self._leg + 1 < len(self.legs):
+            self._leg += 1   # at the end of this leg: the next one is what to do now
+        return [self._step(Prompt(self._step_text(self._leg, self.progress_m)))]
 
     def repeat(self, now: float) -> List[Prompt]:
         """Say the last step again (never rate-limited)."""
@@ -211,7 +211,7 @@ class Guidance:
                                      kind='error')], now)
         self.route = route
         self.legs = route_legs(route, self.config.merge_deg, self.config.simplify_m,
-                               self.config.min_leg_m)
+                               self.config.min_leg_m, self.planner.is_clear)
         self.progress_m = self._best_m = 0.0
         self._leg = 0
         self._look_ahead_said = set()
@@ -253,10 +253,7 @@ class Guidance:
             reached += 1
         if reached > self._leg:
             self._leg = reached
-            leg = self.legs[reached]
-            hour = relative_hour(self.heading_deg, leg.heading_deg)
-            walk = max(leg.end_m - max(along, leg.start_m), 0.0)
-            return [self._step(Prompt(wording.turn_then_walk(hour, walk, cfg.units)))]
+            return [self._step(Prompt(self._step_text(reached, along)))]
         k = self._leg + 1
         if k < len(self.legs) and k not in self._look_ahead_said and \
                 self.legs[k - 1].length_m > cfg.look_ahead_m + cfg.turn_radius_m and \
@@ -266,6 +263,25 @@ class Guidance:
             return [Prompt(wording.look_ahead(self.legs[k].start_m - along, hour, cfg.units),
                            kind='look_ahead')]
         return []
+
+    def _step_text(self, k: int, along: float) -> str:
+        """
+        Say leg ``k`` from the traveller's heading: 'turn to H o'clock, then walk N'.
+
+        Before the leg's start (a turn said just before its corner) the direction is
+        the leg's own. On the leg, it is the direction from the traveller to the leg's
+        end where that walk is clear, so a traveller beside the leg (past a door, off
+        the corridor's centre) is steered back to it rather than alongside it.
+        """
+        leg = self.legs[k]
+        heading, walk = leg.heading_deg, max(leg.end_m - max(along, leg.start_m), 0.0)
+        end = np.asarray(leg.end_px, dtype=np.float64)
+        if along >= leg.start_m and self.planner.is_clear(self.position_px, end):
+            d_m = float(np.linalg.norm(end - self.position_px)) * self.planner.meters_per_pixel
+            if d_m > 1e-6:
+                heading, walk = heading_between_deg(self.position_px, end), d_m
+        return wording.turn_then_walk(relative_hour(self.heading_deg, heading), walk,
+                                      self.config.units)
 
     def _replan(self, now: float, why: str) -> List[Prompt]:
         self._last_replan = now

@@ -10,7 +10,7 @@ traveller's heading).
 
 from dataclasses import dataclass
 import math
-from typing import List, Sequence
+from typing import Callable, List, Optional, Sequence
 
 import numpy as np
 
@@ -81,13 +81,19 @@ def _douglas_peucker(points: np.ndarray, tolerance: float) -> List[int]:
 
 
 def route_legs(route: Route, merge_deg: float = 15.0, simplify_m: float = 0.5,
-               min_leg_m: float = 3.0) -> List[Leg]:
+               min_leg_m: float = 3.0,
+               is_clear: Optional[Callable[[Sequence[float], Sequence[float]], bool]] = None
+               ) -> List[Leg]:
     """
     Reduce a route to legs.
 
     :param merge_deg: consecutive legs whose headings differ by less than this merge.
     :param simplify_m: bends that stray less than this from a straight line vanish.
     :param min_leg_m: a shorter leg between two turns to the same side becomes one turn.
+    :param is_clear: ``is_clear(a_px, b_px)`` tells whether a straight walk crosses no
+        wall (:meth:`RoutePlanner.is_clear`); when given, a short leg is absorbed only
+        where both new legs are clear, so one turn never cuts through a wall (out of
+        one door, a few steps along a corridor and in at the next door stays three legs).
     """
     pts = np.asarray(route.points_px, dtype=np.float64)
     cum = route.cumulative_m
@@ -104,34 +110,43 @@ def route_legs(route: Route, merge_deg: float = 15.0, simplify_m: float = 0.5,
             merged.append(k)
     merged.append(kept[-1])
     verts = [(float(cum[k]), pts[k]) for k in merged]
-    verts = _absorb_short_legs(verts, min_leg_m, route.meters_per_pixel)
+    verts = _absorb_short_legs(verts, min_leg_m, route.meters_per_pixel, is_clear)
     return [Leg(a_m, b_m, heading_between_deg(a, b), tuple(a), tuple(b))
             for (a_m, a), (b_m, b) in zip(verts[:-1], verts[1:])]
 
 
-def _absorb_short_legs(verts: List[tuple], min_leg_m: float, mpp: float) -> List[tuple]:
+def _absorb_short_legs(verts: List[tuple], min_leg_m: float, mpp: float,
+                       is_clear=None) -> List[tuple]:
     """
     Replace an inner leg shorter than ``min_leg_m`` between two turns to the same side.
 
     The two turns become one at the corner the leg cut (where the legs before
     and after it meet): a corner cut by a short diagonal reads as one turn, not
     two half turns. A short jog (a turn one
-    way, then the other) stays. ``verts`` are ``(route distance m, point px)``.
+    way, then the other) stays, and so does a leg whose replacement would cross a wall
+    (``is_clear``, when given). ``verts`` are ``(route distance m, point px)``.
     """
     verts = list(verts)
+    blocked = set()
     while True:
         short = []
         for i in range(1, len(verts) - 2):
             length = verts[i + 1][0] - verts[i][0]
             h0, h1, h2 = (heading_between_deg(verts[j][1], verts[j + 1][1])
                           for j in (i - 1, i, i + 1))
-            if length < min_leg_m and wrap_deg(h1 - h0) * wrap_deg(h2 - h1) > 0:
-                short.append((length, i))
+            key = (tuple(verts[i][1]), tuple(verts[i + 1][1]))
+            if length < min_leg_m and wrap_deg(h1 - h0) * wrap_deg(h2 - h1) > 0 and \
+                    key not in blocked:
+                short.append((length, i, key))
         if not short:
             return verts
-        _, i = min(short)
+        _, i, key = min(short)
         corner = _corner(verts[i - 1][1], verts[i][1], verts[i + 1][1], verts[i + 2][1],
                          min_leg_m / 2.0 / mpp)
+        if is_clear is not None and not (is_clear(verts[i - 1][1], corner) and
+                                         is_clear(corner, verts[i + 2][1])):
+            blocked.add(key)
+            continue
         verts[i:i + 2] = [(0.5 * (verts[i][0] + verts[i + 1][0]), corner)]
 
 
@@ -155,13 +170,14 @@ def _corner(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray,
 
 def spoken_steps(route: Route, traveller_heading_deg: float, units: str = 'feet',
                  merge_deg: float = 15.0, simplify_m: float = 0.5, min_leg_m: float = 3.0,
-                 with_arrival: bool = True) -> List[str]:
+                 with_arrival: bool = True, is_clear=None) -> List[str]:
     """
     Return the route's instructions as spoken, first step from the traveller's heading.
 
-    The arrival sentence assumes the traveller faces along the last leg.
+    The arrival sentence assumes the traveller faces along the last leg; ``is_clear``
+    as in :func:`route_legs`.
     """
-    legs = route_legs(route, merge_deg, simplify_m, min_leg_m)
+    legs = route_legs(route, merge_deg, simplify_m, min_leg_m, is_clear)
     steps: List[str] = []
     heading = traveller_heading_deg
     for leg in legs:

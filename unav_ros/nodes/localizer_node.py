@@ -97,7 +97,7 @@ class LocalizerNode(Node):
         self.attempts = 0
         self.successes = 0
         self.last_frame_time: Optional[float] = None
-        self.started_time = time.monotonic()
+        self.started_time = self._clock_s()
         self.last_timeout_report = -float('inf')
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'unav/pose', 10)
         self.status_pub = self.create_publisher(String, 'unav/status', QoSProfile(depth=10))
@@ -128,8 +128,12 @@ class LocalizerNode(Node):
                 values[f.name] = declare(self, f.name, default, help_text)
         return LocalizerConfig.from_dict(values)
 
+    def _clock_s(self) -> float:
+        """Return the node's clock in seconds (simulated time under use_sim_time)."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
     def _on_image(self, msg) -> None:
-        self.last_frame_time = time.monotonic()
+        self.last_frame_time = self._clock_s()
         if isinstance(msg, Image):
             try:  # a malformed message must never displace a good frame in the slot
                 check_image_msg(msg)
@@ -148,7 +152,7 @@ class LocalizerNode(Node):
                              stamp=msg.header.stamp)
 
     def _watch_camera(self) -> None:
-        now = time.monotonic()
+        now = self._clock_s()
         last = self.last_frame_time if self.last_frame_time is not None else self.started_time
         if now - last > self.camera_timeout and \
                 now - self.last_timeout_report > self.camera_timeout:

@@ -4,10 +4,19 @@ speech_node: speaks ``unav/instruction`` prompts on the headset.
 Thin glue over :mod:`unav_ros.speech`: the subscription only queues text
 (:class:`~unav_ros.speech.prompt_queue.PromptQueue`); a worker thread
 synthesizes and plays, so a long utterance never blocks the executor.
+
+When an utterance starts, ``unav/spoken`` (``std_msgs/String``, JSON
+``{"text", "urgent", "duration_s", "stamp"}``, ``stamp`` in seconds of the node's
+clock) says what is being spoken now, after the queue's policy: a prompt replaced
+in the queue never appears there. The queue's repeat interval and the file
+output's real-time wait follow the node's clock, so with ``use_sim_time`` (a
+closed-loop trial, :mod:`unav_ros.trials`) speech takes simulated time.
 """
 
+import json
 import threading
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
@@ -37,14 +46,22 @@ class SpeechNode(Node):
                          'Seconds during which the same text is not spoken again')
         size = declare(self, 'max_queue', 8, 'Most prompts waiting to be spoken')
         self.engine = make_engine(engine, voice, rate, piper_model)
-        self.output = AudioOutput(device, realtime=realtime)
-        self.queue = PromptQueue(size, repeat)
-        self.create_subscription(String, 'unav/instruction', self._on_instruction,
-                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.output = AudioOutput(device, realtime=realtime, sleep=self._sleep)
+        self.queue = PromptQueue(size, repeat, clock=self._now)
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_subscription(String, 'unav/instruction', self._on_instruction, reliable)
+        self.spoken_pub = self.create_publisher(String, 'unav/spoken', reliable)
         self._stop = threading.Event()
         self._worker = threading.Thread(target=self._speak_loop, daemon=True)
         self._worker.start()
         self.get_logger().info(f'speaking with {self.engine.name} on {device}')
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _sleep(self, seconds: float) -> None:
+        """Wait ``seconds`` of the node's clock (simulated time under use_sim_time)."""
+        self.get_clock().sleep_for(Duration(nanoseconds=int(seconds * 1e9)))
 
     def _on_instruction(self, msg: String) -> None:
         if not self.queue.put(msg.data):
@@ -58,6 +75,10 @@ class SpeechNode(Node):
             self.queue.mark_spoken(prompt)
             try:
                 wav = self.engine.synthesize(prompt.text)
+                self.spoken_pub.publish(String(data=json.dumps({
+                    'text': prompt.text, 'urgent': prompt.urgent,
+                    'duration_s': round(wav_duration(wav), 3),
+                    'stamp': round(self._now(), 6)})))
                 where = self.output.play(wav, prompt.text)
             except SpeechError as exc:
                 self.get_logger().error(f'cannot speak {prompt.text!r}: {exc}')

@@ -24,13 +24,14 @@ class AudioOutput:
 
     ``device``: an ALSA device name (``default``, ``null``, ``hw:1,0``...) or
     ``file:DIR`` to write ``NNNN.wav`` + ``NNNN.txt`` per utterance instead.
-    With ``realtime``, writing a file takes as long as playing it would, so the
-    prompt queue behaves as it does on the headset.
+    With ``realtime``, writing a file takes as long as playing it would (waiting with
+    ``sleep``, e.g. a ROS clock's), so the prompt queue behaves as it does on the headset.
     """
 
     def __init__(self, device: str = 'default', timeout: float = 60.0,
-                 realtime: bool = False) -> None:
+                 realtime: bool = False, sleep=time.sleep) -> None:
         self.device = device
+        self.sleep = sleep
         self.timeout = timeout
         self.realtime = realtime
         self.count = 0
@@ -54,7 +55,7 @@ class AudioOutput:
             atomic_write_bytes(self.directory / f'{stem}.txt', text.encode('utf-8'))
             atomic_write_bytes(self.directory / f'{stem}.wav', wav_bytes)
             if self.realtime:
-                time.sleep(wav_duration(wav_bytes))
+                self.sleep(wav_duration(wav_bytes))
             return str(self.directory / f'{stem}.wav')
         try:
             done = subprocess.run([self.aplay, '-q', '-D', self.device, '-'], input=wav_bytes,

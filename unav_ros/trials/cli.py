@@ -1,0 +1,137 @@
+"""
+``unav trial``: closed-loop trials in the synthetic building, and their table.
+
+Builds (or reuses from ``--cache``) the building and its map, draws ``--n`` seeded
+trials (:mod:`unav_ros.trials.scenario`), runs each through the real nodes
+(:mod:`unav_ros.trials.runner`) and writes, under ``--out``: one folder per trial
+(``trial.json``, ``trial.png``, the WAVs and their text, the node logs),
+``trials.csv``, ``summary.json`` and ``index.html`` (every picture); the table is
+printed as trials finish.
+"""
+
+import argparse
+import csv
+import html
+import io
+import json
+import os
+from pathlib import Path
+import random
+import time
+from typing import Any, Dict, List
+
+from unav_ros.fileio import atomic_write_bytes
+
+DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'unav_ros'
+MAPS = ('full', 'quick')
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``unav trial``."""
+    parser.add_argument('--seed', type=int, default=0, help='building and trial seed')
+    parser.add_argument('--n', type=int, default=10, help='number of trials')
+    parser.add_argument('--size', choices=('small', 'medium'), default='small')
+    parser.add_argument('--out', type=Path, default=None,
+                        help='output folder (default: a new one under the cache)')
+    parser.add_argument('--cache', type=Path, default=DEFAULT_CACHE,
+                        help=f'where buildings and maps are kept (default {DEFAULT_CACHE})')
+    parser.add_argument('--map', choices=MAPS, default='full',
+                        help="'full': the map `unav map build` makes by default (XFeat, a "
+                             'view every 30 deg; about 13 min to build on two cores); '
+                             "'quick': the ORB test map (about 2 min, much noisier fixes)")
+    parser.add_argument('--only', type=int, nargs='*', default=None,
+                        help='run only these trial indices (of the --n drawn)')
+    parser.add_argument('--deviations', type=float, default=0.25,
+                        help='share of trials with a scripted wrong turn or walk-past')
+    parser.add_argument('--speed', type=float, default=2.0,
+                        help='simulated seconds per real second at most (localization '
+                             'stops the clock anyway)')
+    parser.add_argument('--latency', type=float, default=0.5,
+                        help='seconds from a frame to its pose reaching the planner '
+                             '(the Jetson localization time)')
+    parser.add_argument('--domain-id', type=int, default=random.randint(1, 100),
+                        help='ROS_DOMAIN_ID of the trial graph (discovery stays on localhost)')
+
+
+def prepare(cache: Path, seed: int, size: str, which: str):
+    """Return ``(site, map_dir)``, building what the cache lacks."""
+    from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map, TEST_MAP_OPTIONS
+    from unav_ros.sim import cached_site, load_site
+    site_dir = cached_site(cache / 'sim', seed=seed, size=size)
+    options = ACCURACY_MAP_OPTIONS if which == 'full' else TEST_MAP_OPTIONS
+    print(f'[trial] map of {site_dir.name} ({which}: {options}); built once, then cached',
+          flush=True)
+    map_dir = cached_map(site_dir, cache / 'maps', **options)
+    return load_site(site_dir), map_dir
+
+
+def run_batch(site, map_dir: Path, specs, out: Path, domain_id: int, settings,
+              echo=print) -> Dict[str, Any]:
+    """Run the trials, drawing each and writing the batch files; return the summary."""
+    from unav_ros.trials.metrics import COLUMNS, format_table, summarize
+    from unav_ros.trials.picture import draw_trial
+    from unav_ros.trials.runner import run_trial
+
+    out.mkdir(parents=True, exist_ok=True)
+    rows: List[Dict[str, Any]] = []
+    pictures = []
+    for spec in specs:
+        started = time.monotonic()
+        echo(f'[trial] {spec.name}: to {spec.destination} ({spec.route_m} m)'
+             + (f', deviation {spec.deviation}' if spec.deviation else ''))
+        result = run_trial(site, map_dir, spec, out / spec.name, domain_id, settings)
+        dest = site.destination(spec.destination)
+        png = draw_trial(result.to_dict(), site.floorplan_path, site.frame,
+                         out / spec.name / 'trial.png', [dest['x_px'], dest['y_px']])
+        pictures.append((spec.name, png, result.metrics))
+        rows.append(result.metrics)
+        for u in result.utterances:
+            echo(f'[trial]   {u.start_s:6.1f} s {"WRONG " if u.wrong else ""}"{u.text}"'
+                 + (f'  ({u.reason})' if u.wrong else ''))
+        echo(f'[trial]   {result.end}, success {result.metrics["success"]}, '
+             f'{time.monotonic() - started:.0f} s')
+    summary = summarize(rows)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(COLUMNS), extrasaction='ignore')
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_bytes(out / 'trials.csv', buf.getvalue().encode())
+    atomic_write_bytes(out / 'summary.json', json.dumps(
+        {'summary': summary, 'trials': rows, 'map': str(map_dir)}, indent=1).encode())
+    atomic_write_bytes(out / 'index.html', _index(pictures, summary).encode())
+    for line in format_table(rows, summary):
+        echo(line)
+    return summary
+
+
+def _index(pictures, summary) -> str:
+    items = ''.join(
+        f'<h3>{html.escape(name)}: {html.escape(m["end"])}, '
+        f'{"success" if m["success"] else "failure"}</h3>'
+        f'<img src="{html.escape(str(png.parent.name))}/{html.escape(png.name)}" width="800">'
+        for name, png, m in pictures)
+    return (f'<!doctype html><meta charset="utf-8"><title>unav trials</title>'
+            f'<h1>Closed-loop trials</h1><pre>{html.escape(json.dumps(summary, indent=1))}'
+            f'</pre>{items}')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``unav trial``."""
+    from unav_ros.navigation.map_planner import load_map_planner
+    from unav_ros.node_runner import ros_env
+    from unav_ros.trials.runner import TrialSettings
+    from unav_ros.trials.scenario import make_trials
+
+    cache = args.cache.expanduser()
+    site, map_dir = prepare(cache, args.seed, args.size, args.map)
+    planner = load_map_planner(map_dir).planner
+    specs = make_trials(site, planner, args.seed, args.n, args.deviations)
+    if args.only is not None:
+        specs = [s for s in specs if s.index in set(args.only)]
+    out = args.out or cache / 'trials' / time.strftime('%Y%m%d-%H%M%S')
+    os.environ.update(ros_env(args.domain_id))
+    settings = TrialSettings(speed=args.speed, latency_s=args.latency)
+    summary = run_batch(site, Path(map_dir), specs, out, args.domain_id, settings,
+                        echo=lambda text: print(text, flush=True))
+    print(f'[trial] results: {out} (trials.csv, summary.json, index.html)')
+    return 0 if summary.get('unknown_sentences', 0) == 0 else 1
