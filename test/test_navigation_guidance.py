@@ -105,7 +105,7 @@ class Walker:
 
 def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
     """Prompts in order: start, wrong way, look-ahead, turn, wrong turn, lost, turn, arrival."""
-    g = Guidance(planner, GuidanceConfig(repeat_interval_s=10.0))
+    g = Guidance(planner, GuidanceConfig(repeat_interval_s=10.0, start_confirmations=1))
     w = Walker(g)
     w._keep(g.set_destination('Room 101', w.t))
     assert g.state == 'waiting'
@@ -124,6 +124,8 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # 4 m past the branch: back round its corner, a taut path (south-west first)
         "!You are off the route. New route: Sharp right to 5 o'clock, then walk 6 feet",
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
+        # found again: the current step from the new heading, at once
+        "Slight left to 11 o'clock, then walk 11 feet",
         # the turn is said within turn_radius_m (0.75 m) of the corner: this walker is
         # there already facing south, so the step is straight ahead
         'Walk straight ahead 26 feet',
@@ -221,7 +223,7 @@ def test_graph_without_clearance_routes_on_its_own_edges():
 
 def test_next_step_is_from_the_traveller_now(planner):
     """Say what is next: the current leg from the traveller's heading and what is left of it."""
-    g = Guidance(planner)
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1))
     assert [p.text for p in g.next_step(0.0)] == ['There is no route. Choose a destination first']
     g.set_destination('Room 101', 0.0)
     assert [p.text for p in g.next_step(0.5)] == [
@@ -242,8 +244,20 @@ def test_pose_outside_the_map_waits_for_a_better_one(planner):
     assert g.state == 'waiting'
     assert g.update_pose(*px(10, -5), 0.0, 2.0) == []   # same prompt: rate-limited
     assert g.update_pose(*px(2, 0), 0.0, 3.0) == []     # 9.4 m in 1 s: held back once
-    [p] = g.update_pose(*px(2.5, 0), 0.0, 4.0)          # confirmed by the next pose
+    assert g.update_pose(*px(2.5, 0), 0.0, 4.0) == []   # confirmed: the first start pose
+    [p] = g.update_pose(*px(2.7, 0), 0.0, 4.5)          # two agree (start_confirmations)
     assert p.text.startswith('Route to Room 110, ') and g.state == 'navigating'
+
+
+def test_a_route_starts_only_when_two_poses_agree(planner):
+    """One wrong first localization must not choose the route's first words."""
+    g = Guidance(planner)
+    g.set_destination('Room 110', 0.0)
+    assert g.update_pose(*px(2, 0), 0.0, 0.5) == []     # one pose: not yet
+    assert g.update_pose(*px(4.5, 0), 0.0, 1.5) == []   # 2.5 m away: they disagree
+    [p] = g.update_pose(*px(4.8, 0), 0.0, 2.0)          # these two agree (within 1 m)
+    assert p.text.startswith('Route to Room 110, ')
+    assert g.route.points_px[0] == pytest.approx(px(4.8, 0))
 
 
 def test_route_start_is_not_replaced_in_the_speech_queue_by_the_next_step(planner):
@@ -261,3 +275,15 @@ def test_route_start_is_not_replaced_in_the_speech_queue_by_the_next_step(planne
     assert w.said == ['In 11 feet, turn right']
     assert queue.pending() == ['Route to Room 101, 65 feet. Walk straight ahead 40 feet',
                                'In 11 feet, turn right']
+
+
+def test_a_suspect_pose_during_navigation_is_not_said_unreachable(planner):
+    """Once routed, a pose with no route (shut in, or outside) waits for the next pose."""
+    g = Guidance(planner, GuidanceConfig(replan_interval_s=0.0, start_confirmations=1))
+    g.update_pose(*px(2, 0), 0.0, 0.0)
+    [start] = g.set_destination('Room 101', 0.0)
+    assert start.text.startswith('Route to Room 101')
+    assert g.update_pose(*px(5, 5), 0.0, 10.0) == []    # from the closet: no route
+    assert g.state == 'waiting' and g.route is None
+    [again] = g.update_pose(*px(3, 0), 0.0, 20.0)
+    assert again.text.startswith('Route to Room 101') and g.state == 'navigating'

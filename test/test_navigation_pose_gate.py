@@ -56,7 +56,7 @@ def test_bad_thresholds_are_rejected(kwargs):
 
 def test_guidance_ignores_an_outlier_instead_of_replanning(planner):  # noqa: F811
     """A wrong localization 14 m away mid-walk says nothing and moves nothing."""
-    g = Guidance(planner)
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1))
     w = Walker(g)
     w._keep(g.set_destination('Room 110', w.t))
     w.walk([2.0, 3.0, 4.0], 0.0, 0.0)

@@ -182,6 +182,7 @@ def run_replay(args: argparse.Namespace) -> int:
     poses = client.collect(PoseWithCovarianceStamped, 'unav/pose')
     raw_status: List[String] = client.collect(String, 'unav/status')
     heard: List[String] = client.collect(String, 'unav/instruction')
+    timed = _TimedListener(client.node)
     destination = client.node.create_publisher(String, 'unav/destination', 10)
     common: Dict = {'params_file': str(params)}
     try:
@@ -222,10 +223,61 @@ def run_replay(args: argparse.Namespace) -> int:
     for line in _accuracy(poses, statuses, read_ground_truth(bag)):
         print(f'  {line}')
     print(f'[demo] node logs: {out / "logs"}')
+    _print_judged(site, map_dir, timed)
     if crashed:
         print(f'[demo] these nodes stopped unexpectedly: {", ".join(crashed)}')
     arrived = any('arrived' in t.read_text().lower() for t in wav.glob('*.txt'))
     return 0 if poses and arrived and not crashed else 1
+
+
+class _TimedListener:
+    """Records when frames, poses, routes and spoken sentences arrive (wall clock)."""
+
+    def __init__(self, node) -> None:
+        from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
+        from rclpy.qos import (DurabilityPolicy, qos_profile_sensor_data, QoSProfile,
+                               ReliabilityPolicy)
+        from sensor_msgs.msg import Image
+        from std_msgs.msg import String
+        self.frames: List[float] = []
+        self.poses: List[float] = []
+        self.routes: List[tuple] = []
+        self.spoken: List[dict] = []
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(Image, 'image_raw', lambda m: self.frames.append(time.time()),
+                                 qos_profile_sensor_data)
+        node.create_subscription(PoseWithCovarianceStamped, 'unav/pose',
+                                 lambda m: self.poses.append(time.time()), 10)
+        node.create_subscription(PoseArray, 'unav/route',
+                                 lambda m: self.routes.append((time.time(), m)), latched)
+        node.create_subscription(String, 'unav/spoken',
+                                 lambda m: self.spoken.append(json.loads(m.data)), 10)
+
+
+def _print_judged(site_dir: Path, map_dir: Path, timed: _TimedListener) -> None:
+    """Judge the replay's prompts against the recorded walk, as a closed-loop trial is."""
+    from unav_ros.navigation.map_planner import load_map_planner
+    from unav_ros.sim import load_site
+    from unav_ros.trials.metrics import format_table, summarize
+    from unav_ros.trials.replay import score_replay
+
+    if not timed.frames:
+        return
+    site = load_site(site_dir)
+    mp = load_map_planner(map_dir)
+    t0 = timed.frames[0]   # the walk's first frame: its time 0
+    spoken = [dict(s, stamp=float(s['stamp']) - t0) for s in timed.spoken]
+    routes = [(t - t0, mp.frame.m_to_px([[p.position.x, p.position.y] for p in m.poses])
+               if m.poses else None) for t, m in timed.routes]
+    first_fix = round(timed.poses[0] - t0, 2) if timed.poses else None
+    row, judged = score_replay(site, mp.planner, spoken, routes, first_fix)
+    print('[demo] the prompts judged against where the recorded walk truly was:')
+    for u in judged:
+        print(f'  {u["start_s"]:6.1f} s {"WRONG " if u["wrong"] else ""}"{u["text"]}"'
+              + (f'  ({u["reason"]})' if u['wrong'] else ''))
+    for line in format_table([row], summarize([row])):
+        print(f'  {line}')
 
 
 def _print_heard(heard) -> None:

@@ -55,6 +55,8 @@ class GuidanceConfig:
     max_walk_speed_mps: float = 2.0
     pose_jump_slack_m: float = 3.0
     pose_jump_confirmations: int = 2
+    start_confirmations: int = 2
+    start_agree_m: float = 1.0
 
     def check(self) -> 'GuidanceConfig':
         """Return self if every threshold is sensible; raise ValueError naming the bad one."""
@@ -66,7 +68,9 @@ class GuidanceConfig:
                      'simplify_m', 'min_leg_m', 'max_walk_speed_mps', 'pose_jump_slack_m'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
-        for name in ('failure_streak', 'pose_jump_confirmations'):
+        if not self.start_agree_m > 0:
+            raise ValueError(f'start_agree_m must be > 0, got {self.start_agree_m}')
+        for name in ('failure_streak', 'pose_jump_confirmations', 'start_confirmations'):
             if getattr(self, name) < 1:
                 raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
         return self
@@ -111,6 +115,9 @@ class Guidance:
         self._gate = PoseGate(self.config.max_walk_speed_mps, self.config.pose_jump_slack_m,
                               self.config.pose_jump_confirmations)
         self.held_back = 0   # poses in a row the gate held back
+        self._routed = False  # a route to the destination was planned at least once
+        self._lost_said = False  # 'turn slowly' was asked since the last believed pose
+        self._start_poses: List[np.ndarray] = []  # the latest poses while waiting to start
 
     # --- requests ------------------------------------------------------------------------
 
@@ -123,6 +130,7 @@ class Guidance:
                                      kind='error')], now)
         self.destination = place.name
         self.route, self.legs = None, []
+        self._routed = False
         if self.position_px is None:
             self.state = WAITING
             return self._say([Prompt(wording.waiting_for_position(place.name), kind='status')],
@@ -190,12 +198,37 @@ class Guidance:
         self.heading_deg = float(heading_deg)
         self.failures = 0
         if self.state == WAITING:
+            if not self._start_agrees():
+                return []
             return self._start(now)
         if self.state != NAVIGATING or self.route is None:
             return []
-        return self._follow(now)
+        prompts = self._follow(now)
+        if self._lost_said and self.state == NAVIGATING and not prompts:
+            # found again after 'turn slowly': say what to do from the new heading now,
+            # rather than leave the traveller turning until they ask
+            prompts = self._say([self._step(Prompt(self._step_text(self._leg,
+                                                                   self.progress_m)))], now)
+        self._lost_said = False
+        return prompts
 
     # --- internals -----------------------------------------------------------------------
+
+    def _start_agrees(self) -> bool:
+        """
+        Tell whether the last ``start_confirmations`` poses agree on where a route starts.
+
+        A route's first words come from one pose; a wrong localization there sends the
+        traveller the wrong way before the next pose can say otherwise. Poses agree
+        when each is within ``start_agree_m`` of the newest.
+        """
+        need = self.config.start_confirmations
+        self._start_poses = (self._start_poses + [self.position_px.copy()])[-need:]
+        if len(self._start_poses) < need:
+            return False
+        mpp = self.planner.meters_per_pixel
+        return all(float(np.linalg.norm(p - self.position_px)) * mpp <= self.config.start_agree_m
+                   for p in self._start_poses)
 
     def _start(self, now: float, why: str = 'start') -> List[Prompt]:
         """Plan from the current position: a new route (``why='start'``) or a re-plan."""
@@ -203,6 +236,12 @@ class Guidance:
             route = self.planner.plan(self.position_px, self.destination)
         except RouteError as exc:
             LOG.info('no route to %s: %s', self.destination, exc)
+            if self._routed:
+                # it was reachable from an earlier pose: this one is suspect (a wrong
+                # localization outside the building or in a shut-in corner), so keep
+                # the traveller on the last instruction and plan again from the next
+                self.state, self.route, self.legs = WAITING, None, []
+                return []
             if exc.reason == 'unreachable':
                 self.state = IDLE
             else:
@@ -210,6 +249,8 @@ class Guidance:
             return self._say([Prompt(wording.unreachable(self.destination), urgent=True,
                                      kind='error')], now)
         self.route = route
+        self._routed = True
+        self._start_poses = []
         self.legs = route_legs(route, self.config.merge_deg, self.config.simplify_m,
                                self.config.min_leg_m, self.planner.is_clear)
         self.progress_m = self._best_m = 0.0
@@ -322,6 +363,7 @@ class Guidance:
     def _lost_after(self, streak: int, now: float) -> List[Prompt]:
         """Ask the traveller to turn slowly once ``streak`` reaches ``failure_streak``."""
         if streak >= self.config.failure_streak and self.state in (WAITING, NAVIGATING):
+            self._lost_said = True
             return self._say([Prompt(wording.localization_lost(), urgent=True, kind='lost')],
                              now)
         return []

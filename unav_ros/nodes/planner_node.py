@@ -65,6 +65,11 @@ class PlannerNode(Node):
                                             d.pose_jump_confirmations,
                                             'Agreeing poses in a row before a jump is believed '
                                             '(1: believe every pose)'),
+            start_confirmations=declare(self, 'start_confirmations', d.start_confirmations,
+                                        'Poses in a row that must agree (within '
+                                        'start_agree_m) before a route starts'),
+            start_agree_m=declare(self, 'start_agree_m', d.start_agree_m,
+                                  'How close the poses that start a route must be, metres'),
         )
         destination = declare(self, 'destination', '',
                               'Destination to guide to from start-up (empty: wait for one)')

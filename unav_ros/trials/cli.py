@@ -17,6 +17,7 @@ import json
 import os
 from pathlib import Path
 import random
+import threading
 import time
 from typing import Any, Dict, List
 
@@ -43,12 +44,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='run only these trial indices (of the --n drawn)')
     parser.add_argument('--deviations', type=float, default=0.25,
                         help='share of trials with a scripted wrong turn or walk-past')
-    parser.add_argument('--speed', type=float, default=2.0,
+    parser.add_argument('--jobs', type=int, default=1,
+                        help='trials run at once (each with its own nodes and ROS domain)')
+    parser.add_argument('--speed', type=float, default=4.0,
                         help='simulated seconds per real second at most (localization '
                              'stops the clock anyway)')
     parser.add_argument('--latency', type=float, default=0.5,
                         help='seconds from a frame to its pose reaching the planner '
                              '(the Jetson localization time)')
+    parser.add_argument('--pace', type=float, default=1.0, help='walking pace, m/s')
+    parser.add_argument('--over-rotation', type=float, default=17.0,
+                        help='mean over-rotation of a turn, deg (slight turns: +8 more)')
+    parser.add_argument('--turn-spread', type=float, default=10.0,
+                        help='standard deviation of a turn, deg')
     parser.add_argument('--domain-id', type=int, default=random.randint(1, 100),
                         help='ROS_DOMAIN_ID of the trial graph (discovery stays on localhost)')
 
@@ -66,30 +74,46 @@ def prepare(cache: Path, seed: int, size: str, which: str):
 
 
 def run_batch(site, map_dir: Path, specs, out: Path, domain_id: int, settings,
-              echo=print) -> Dict[str, Any]:
-    """Run the trials, drawing each and writing the batch files; return the summary."""
+              echo=print, jobs: int = 1) -> Dict[str, Any]:
+    """
+    Run the trials, drawing each and writing the batch files; return the summary.
+
+    ``jobs`` trials run at once, each in its own ROS domain (``domain_id + k``) with its
+    own three nodes; simulated time keeps their figures independent of the load.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
     from unav_ros.trials.metrics import COLUMNS, format_table, summarize
     from unav_ros.trials.picture import draw_trial
     from unav_ros.trials.runner import run_trial
 
     out.mkdir(parents=True, exist_ok=True)
-    rows: List[Dict[str, Any]] = []
-    pictures = []
-    for spec in specs:
+    draw_lock, echo_lock = threading.Lock(), threading.Lock()
+
+    def one(k_spec):
+        k, spec = k_spec
         started = time.monotonic()
-        echo(f'[trial] {spec.name}: to {spec.destination} ({spec.route_m} m)'
-             + (f', deviation {spec.deviation}' if spec.deviation else ''))
-        result = run_trial(site, map_dir, spec, out / spec.name, domain_id, settings)
+        with echo_lock:
+            echo(f'[trial] {spec.name}: to {spec.destination} ({spec.route_m} m)'
+                 + (f', deviation {spec.deviation}' if spec.deviation else ''))
+        domain = 1 + (domain_id - 1 + k % max(1, jobs)) % 100
+        result = run_trial(site, map_dir, spec, out / spec.name, domain, settings)
         dest = site.destination(spec.destination)
-        png = draw_trial(result.to_dict(), site.floorplan_path, site.frame,
-                         out / spec.name / 'trial.png', [dest['x_px'], dest['y_px']])
-        pictures.append((spec.name, png, result.metrics))
-        rows.append(result.metrics)
-        for u in result.utterances:
-            echo(f'[trial]   {u.start_s:6.1f} s {"WRONG " if u.wrong else ""}"{u.text}"'
-                 + (f'  ({u.reason})' if u.wrong else ''))
-        echo(f'[trial]   {result.end}, success {result.metrics["success"]}, '
-             f'{time.monotonic() - started:.0f} s')
+        with draw_lock:   # matplotlib's pyplot is not thread-safe
+            png = draw_trial(result.to_dict(), site.floorplan_path, site.frame,
+                             out / spec.name / 'trial.png', [dest['x_px'], dest['y_px']])
+        with echo_lock:
+            echo(f'[trial] {spec.name}: {result.end}, success {result.metrics["success"]}, '
+                 f'{time.monotonic() - started:.0f} s')
+            for u in result.utterances:
+                echo(f'[trial]   {u.start_s:6.1f} s {"WRONG " if u.wrong else ""}"{u.text}"'
+                     + (f'  ({u.reason})' if u.wrong else ''))
+        return spec.name, png, result.metrics
+
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        done = list(pool.map(one, enumerate(specs)))
+    pictures = done
+    rows: List[Dict[str, Any]] = [m for _, _, m in done]
     summary = summarize(rows)
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=list(COLUMNS), extrasaction='ignore')
@@ -121,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
     from unav_ros.node_runner import ros_env
     from unav_ros.trials.runner import TrialSettings
     from unav_ros.trials.scenario import make_trials
+    from unav_ros.trials.traveller import TravellerConfig
 
     cache = args.cache.expanduser()
     site, map_dir = prepare(cache, args.seed, args.size, args.map)
@@ -130,8 +155,11 @@ def run(args: argparse.Namespace) -> int:
         specs = [s for s in specs if s.index in set(args.only)]
     out = args.out or cache / 'trials' / time.strftime('%Y%m%d-%H%M%S')
     os.environ.update(ros_env(args.domain_id))
-    settings = TrialSettings(speed=args.speed, latency_s=args.latency)
+    traveller = TravellerConfig(pace_mps=args.pace, over_rotation_deg=args.over_rotation,
+                                slight_over_rotation_deg=args.over_rotation + 8.0,
+                                turn_spread_deg=args.turn_spread)
+    settings = TrialSettings(speed=args.speed, latency_s=args.latency, traveller=traveller)
     summary = run_batch(site, Path(map_dir), specs, out, args.domain_id, settings,
-                        echo=lambda text: print(text, flush=True))
+                        echo=lambda text: print(text, flush=True), jobs=args.jobs)
     print(f'[trial] results: {out} (trials.csv, summary.json, index.html)')
     return 0 if summary.get('unknown_sentences', 0) == 0 else 1

@@ -5,7 +5,7 @@ A prompt is wrong when, at the moment it started to be spoken:
 
 * its turn-and-walk step points more than ``angle_tol_deg`` (45) away from the
   true route: the route the planner would plan from the true position, any of
-  whose segments starting within ``window_m`` (3 m) of it counts, so a turn said
+  whose segments starting within ``window_m`` (2 m) of it counts, so a turn said
   just before its corner is right (segments, not the merged legs guidance speaks:
   a merge that cuts through a wall must not excuse its step);
 * its look-ahead names a turn that the true route does not make within
@@ -38,7 +38,7 @@ class JudgeConfig:
     """Tolerances of the judge (metres, degrees, seconds)."""
 
     angle_tol_deg: float = 45.0
-    window_m: float = 3.0
+    window_m: float = 2.0
     on_route_m: float = 1.5
     arrival_m: float = 2.0
     detect_s: float = 5.0

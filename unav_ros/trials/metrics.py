@@ -1,6 +1,7 @@
 """The batch figures of closed-loop trials, and the table printed from them."""
 
-from typing import Any, Dict, List, Sequence
+import math
+from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
 
@@ -12,6 +13,31 @@ COLUMNS = ('trial', 'destination', 'deviation', 'end', 'success', 'final_distanc
            'scripted_detected', 'collisions', 'collisions_human', 'collisions_deviating',
            'longest_silence_s',
            'frames', 'fixes', 'node_ms_median')
+
+
+def longest_silence_s(path: Sequence[Sequence[float]],
+                      spans: Sequence[Tuple[float, float]]) -> float:
+    """
+    Return the longest time the traveller moved with nothing being said.
+
+    ``path``: (t, x, y, heading) samples in time order; ``spans``: (start, end) of
+    each utterance.
+    """
+    spans = sorted(spans)
+    best = run = 0.0
+    last = None
+    for t, x, y, h in path:
+        speaking = any(a <= t <= b for a, b in spans) or \
+            (last is not None and any(last[0] < a <= t for a, _ in spans))
+        moving = last is not None and (math.hypot(x - last[1], y - last[2]) > 1e-4 or
+                                       abs(h - last[3]) > 1e-6)
+        if speaking:
+            run = 0.0
+        elif moving:
+            run += t - last[0]
+            best = max(best, run)
+        last = (t, x, y, h)
+    return best
 
 
 def _median(values: Sequence[float]):

@@ -40,6 +40,7 @@ import numpy as np
 from unav_ros.geometry import quaternion_to_yaw, yaw_to_heading
 from unav_ros.trials.grammar import parse, REPLAN_KINDS, UnknownSentence
 from unav_ros.trials.judge import Judge, JudgeConfig, true_episodes, TruePose
+from unav_ros.trials.metrics import longest_silence_s
 from unav_ros.trials.scenario import time_limit_s, TrialSpec
 from unav_ros.trials.traveller import Deviation, DONE, Traveller, TravellerConfig, WALK
 
@@ -447,7 +448,8 @@ class TrialRun:
             'collisions_human': sum(not c.caused_by_prompt and not c.deviating
                                     for c in tr.collisions),
             'collisions_deviating': sum(c.deviating for c in tr.collisions),
-            'longest_silence_s': round(self._longest_silence(), 2),
+            'longest_silence_s': round(longest_silence_s(
+                tr.path, [(u.start_s, u.end_s) for u in self.utterances]), 2),
             'frames': self.frames, 'fixes': self.localized,
             'node_ms_median': round(float(np.median(self.node_ms)), 1) if self.node_ms else None,
             'arrived_heard': arrived_heard,
@@ -459,23 +461,6 @@ class TrialRun:
             [[[round(float(v), 1) for v in p] for p in pts] if pts is not None else []
              for _, pts in self.routes],
             [asdict(c) for c in tr.collisions], [asdict(e) for e in episodes])
-
-    def _longest_silence(self) -> float:
-        """Longest time the traveller moved with nothing being said."""
-        spans = sorted((u.start_s, u.end_s) for u in self.utterances)
-        best = run = 0.0
-        last_t, last = None, None
-        for t, x, y, h in self.traveller.path:
-            speaking = any(a <= t <= b for a, b in spans)
-            moving = last is not None and (math.dist((x, y), last[:2]) > 1e-4 or
-                                           abs(h - last[2]) > 1e-6)
-            if speaking or any(last_t is not None and last_t < a <= t for a, _ in spans):
-                run = 0.0
-            elif moving and last_t is not None:
-                run += t - last_t
-                best = max(best, run)
-            last_t, last = t, (x, y, h)
-        return best
 
 
 def _stamp_msg(t_s: float):
