@@ -105,7 +105,8 @@ class Walker:
 
 def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
     """Prompts in order: start, wrong way, look-ahead, turn, wrong turn, lost, turn, arrival."""
-    g = Guidance(planner, GuidanceConfig(repeat_interval_s=10.0, start_confirmations=1))
+    g = Guidance(planner, GuidanceConfig(repeat_interval_s=10.0, start_confirmations=1,
+                                         replan_confirmations=1))
     w = Walker(g)
     w._keep(g.set_destination('Room 101', w.t))
     assert g.state == 'waiting'
@@ -279,7 +280,8 @@ def test_route_start_is_not_replaced_in_the_speech_queue_by_the_next_step(planne
 
 def test_a_suspect_pose_during_navigation_is_not_said_unreachable(planner):
     """Once routed, a pose with no route (shut in, or outside) waits for the next pose."""
-    g = Guidance(planner, GuidanceConfig(replan_interval_s=0.0, start_confirmations=1))
+    g = Guidance(planner, GuidanceConfig(replan_interval_s=0.0, start_confirmations=1,
+                                         replan_confirmations=1))
     g.update_pose(*px(2, 0), 0.0, 0.0)
     [start] = g.set_destination('Room 101', 0.0)
     assert start.text.startswith('Route to Room 101')
@@ -287,3 +289,17 @@ def test_a_suspect_pose_during_navigation_is_not_said_unreachable(planner):
     assert g.state == 'waiting' and g.route is None
     [again] = g.update_pose(*px(3, 0), 0.0, 20.0)
     assert again.text.startswith('Route to Room 101') and g.state == 'navigating'
+
+
+def test_a_re_plan_needs_two_poses_astray(planner):
+    """One pose walking back says nothing; the second in a row re-plans."""
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1))
+    g.update_pose(*px(2, 0), 0.0, 0.0)
+    g.set_destination('Room 110', 0.0)
+    for t, x in enumerate((5.0, 8.0), start=1):
+        assert g.update_pose(*px(x, 0), 0.0, float(t)) == []
+    assert g.update_pose(*px(4, 0), 180.0, 3.0) == []      # 4 m back: not believed yet
+    assert g.update_pose(*px(8, 0), 0.0, 4.0) == [] and g.replans == 0   # it was wrong
+    assert g.update_pose(*px(4, 0), 180.0, 5.0) == []
+    [p] = g.update_pose(*px(3.5, 0), 180.0, 6.0)            # two in a row: walking back
+    assert p.kind == 'replan' and p.text.startswith('You are going the wrong way')

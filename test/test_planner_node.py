@@ -62,6 +62,8 @@ def test_planner_node_guides_to_a_destination(t_map, tmp_path, ros_domain, ros_c
         dest_pub.publish(String(data='Room 101'))
         assert ros_client.wait_for(lambda: len(said) >= 2, 10), node.output()
         pose_pub.publish(_pose(2.0, 0.0, 0.0))
+        time.sleep(0.05)
+        pose_pub.publish(_pose(2.0, 0.0, 0.0))   # a route starts when two poses agree
         assert ros_client.wait_for(lambda: len(said) >= 3 and routes and routes[-1].poses, 10)
         route = routes[-1]
         assert route.header.frame_id == 'map'

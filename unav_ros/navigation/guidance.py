@@ -56,6 +56,7 @@ class GuidanceConfig:
     pose_jump_slack_m: float = 3.0
     pose_jump_confirmations: int = 2
     start_confirmations: int = 2
+    replan_confirmations: int = 2
     start_agree_m: float = 1.0
 
     def check(self) -> 'GuidanceConfig':
@@ -70,7 +71,8 @@ class GuidanceConfig:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
         if not self.start_agree_m > 0:
             raise ValueError(f'start_agree_m must be > 0, got {self.start_agree_m}')
-        for name in ('failure_streak', 'pose_jump_confirmations', 'start_confirmations'):
+        for name in ('failure_streak', 'pose_jump_confirmations', 'start_confirmations',
+                     'replan_confirmations'):
             if getattr(self, name) < 1:
                 raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
         return self
@@ -118,6 +120,7 @@ class Guidance:
         self._routed = False  # a route to the destination was planned at least once
         self._lost_said = False  # 'turn slowly' was asked since the last believed pose
         self._start_poses: List[np.ndarray] = []  # the latest poses while waiting to start
+        self._astray = 0   # poses in a row off the route or walking back along it
 
     # --- requests ------------------------------------------------------------------------
 
@@ -154,6 +157,7 @@ class Guidance:
             return [Prompt(wording.waiting_for_position(self.destination), kind='status')]
         if self.state != NAVIGATING or not self.legs or self.heading_deg is None:
             return [Prompt(wording.no_route(), kind='status')]
+        self._lost_said = False   # told what to do now: no need to say it when found
         leg = self.legs[self._leg]
         if leg.end_m - self.progress_m < self.config.turn_radius_m and \
                 self._leg + 1 < len(self.legs):
@@ -254,6 +258,7 @@ class Guidance:
         self.legs = route_legs(route, self.config.merge_deg, self.config.simplify_m,
                                self.config.min_leg_m, self.planner.is_clear)
         self.progress_m = self._best_m = 0.0
+        self._astray = 0
         self._leg = 0
         self._look_ahead_said = set()
         self.state = NAVIGATING
@@ -277,11 +282,15 @@ class Guidance:
         if self._remaining_direct_m() <= cfg.arrival_radius_m and \
                 self.planner.is_clear(self.position_px, end):
             return self._arrive(now)
-        if now - self._last_replan >= cfg.replan_interval_s:
-            if cross > cfg.off_route_m:
-                return self._replan(now, 'off_route')
-            if along < self._best_m - cfg.wrong_way_m:
-                return self._replan(now, 'wrong_way')
+        why = 'off_route' if cross > cfg.off_route_m else \
+            'wrong_way' if along < self._best_m - cfg.wrong_way_m else None
+        self._astray = self._astray + 1 if why else 0
+        # one wrong localization must not re-plan: the next pose has to agree
+        if why and self._astray >= cfg.replan_confirmations and \
+                now - self._last_replan >= cfg.replan_interval_s:
+            return self._replan(now, why)
+        if why:
+            return []
         self._best_m = max(self._best_m, along)
         return self._say(self._turn_prompts(along), now)
 

@@ -70,6 +70,9 @@ class PlannerNode(Node):
                                         'start_agree_m) before a route starts'),
             start_agree_m=declare(self, 'start_agree_m', d.start_agree_m,
                                   'How close the poses that start a route must be, metres'),
+            replan_confirmations=declare(self, 'replan_confirmations', d.replan_confirmations,
+                                         'Poses in a row off the route (or walking back) '
+                                         'before a re-plan is said'),
         )
         destination = declare(self, 'destination', '',
                               'Destination to guide to from start-up (empty: wait for one)')

@@ -88,7 +88,7 @@ class TrialResult:
     metrics: Dict[str, Any]
     utterances: List[Utterance]
     path: List[List[float]]
-    fixes: List[List[float]]
+    fixes: List[List[float]]   # released at, frame stamp, x_m, y_m, heading, sigma m, deg
     routes: List[List[List[float]]]
     collisions: List[Dict[str, Any]]
     episodes: List[Dict[str, Any]]
@@ -364,8 +364,11 @@ class TrialRun:
         graph.pose_pub.publish(pose)
         p, q = pose.pose.pose.position, pose.pose.pose.orientation
         heading = yaw_to_heading(quaternion_to_yaw(q.x, q.y, q.z, q.w))
+        cov = pose.pose.covariance
         self.fixes.append([round(self.t, 3), round(_stamp_s(pose.header.stamp), 3),
-                           round(p.x, 3), round(p.y, 3), round(heading, 1)])
+                           round(p.x, 3), round(p.y, 3), round(heading, 1),
+                           round(math.sqrt(max(cov[0], cov[7], 0.0)), 3),
+                           round(math.degrees(math.sqrt(max(cov[35], 0.0))), 1)])
         self.localized += 1
         if self.first_fix_s is None:
             self.first_fix_s = self.t
