@@ -303,3 +303,12 @@ def test_a_re_plan_needs_two_poses_astray(planner):
     assert g.update_pose(*px(4, 0), 180.0, 5.0) == []
     [p] = g.update_pose(*px(3.5, 0), 180.0, 6.0)            # two in a row: walking back
     assert p.kind == 'replan' and p.text.startswith('You are going the wrong way')
+
+
+def test_a_first_leg_of_a_step_is_skipped(planner):
+    """At a corner, the route starts with the turn, not 'walk 1 foot' and a turn at once."""
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1))
+    g.update_pose(*px(14.6, 0.0), 0.0, 0.0)                 # 0.4 m before the branch
+    [start] = g.set_destination('Room 101', 0.0)
+    assert start.text.endswith("Turn right to 3 o'clock, then walk 30 feet")
+    assert g.update_pose(*px(14.6, 0.0), 0.0, 1.0) == []    # nothing more while standing

@@ -11,6 +11,12 @@ import json
 from unav_ros.sim import load_site
 from unav_ros.trials.runner import run_trial, TrialSettings
 from unav_ros.trials.scenario import TrialSpec
+from unav_ros.trials.traveller import TravellerConfig
+
+# A traveller who turns and walks exactly as told: this test is about the loop through the
+# nodes; the human errors are the benchmark's (unav trial) and test_trials_traveller's.
+EXACT = TravellerConfig(over_rotation_deg=0.0, slight_over_rotation_deg=0.0,
+                        turn_spread_deg=0.0, drift_deg_per_sqrt_m=0.0, distance_spread=0.0)
 
 
 def test_a_short_trial_arrives_through_the_real_nodes(small_site, accuracy_map, ros_domain,
@@ -21,7 +27,7 @@ def test_a_short_trial_arrives_through_the_real_nodes(small_site, accuracy_map, 
                      start_heading_deg=0.0, destination='Room 102', route_m=4.5,
                      fov_deg=70.0, camera_height_m=1.45)
     result = run_trial(site, accuracy_map, spec, tmp_path / 'trial', ros_domain,
-                       TrialSettings(speed=4.0, time_limit_s=90.0))
+                       TrialSettings(speed=4.0, time_limit_s=90.0, traveller=EXACT))
     m = result.metrics
     heard = [u.text for u in result.utterances]
     assert m['unknown_sentences'] == 0, heard
@@ -29,7 +35,8 @@ def test_a_short_trial_arrives_through_the_real_nodes(small_site, accuracy_map, 
     assert m['final_distance_m'] <= 2.0
     assert any(t.startswith('Route to Room 102') for t in heard), heard
     assert heard[-1].startswith('You have arrived at Room 102')
-    assert m['collisions'] == 0 and m['fixes'] >= 3
+    assert m['collisions'] + m['collisions_human'] == 0 and m['fixes'] >= 3
+    assert m['wrong_prompts'] == 0, [(u.text, u.reason) for u in result.utterances if u.wrong]
     assert m['time_to_first_fix_s'] is not None and m['time_to_first_fix_s'] <= 2.0
     # what the traveller heard is what the speech node spoke, in order
     spoken = sorted((tmp_path / 'trial' / 'wav').glob('*.txt'))

@@ -121,6 +121,7 @@ class Guidance:
         self._lost_said = False  # 'turn slowly' was asked since the last believed pose
         self._start_poses: List[np.ndarray] = []  # the latest poses while waiting to start
         self._astray = 0   # poses in a row off the route or walking back along it
+        self._step_along = 0.0   # progress when the last step was said
 
     # --- requests ------------------------------------------------------------------------
 
@@ -162,6 +163,7 @@ class Guidance:
         if leg.end_m - self.progress_m < self.config.turn_radius_m and \
                 self._leg + 1 < len(self.legs):
             self._leg += 1   # at the end of this leg: the next one is what to do now
+            self._step_along = self.progress_m
         return [self._step(Prompt(self._step_text(self._leg, self.progress_m)))]
 
     def repeat(self, now: float) -> List[Prompt]:
@@ -266,6 +268,13 @@ class Guidance:
             return self._arrive(now)
         first = wording.turn_then_walk(relative_hour(self.heading_deg, self.legs[0].heading_deg),
                                        self.legs[0].length_m, self.config.units)
+        if len(self.legs) > 1 and self.legs[0].length_m < 2.0 * self.config.turn_radius_m and \
+                self.planner.is_clear(self.position_px, self.legs[1].end_px):
+            # a first leg of a step or two would be followed at once by the next turn,
+            # said from a heading the traveller no longer has: go for the next leg's end
+            self._leg = 1
+            first = self._step_text(1, self.legs[1].start_m)
+        self._step_along = 0.0
         if why == 'start':
             # urgent, like a re-plan: the answer to the traveller's choice must not be
             # replaced in the speech queue by the next step before it is spoken
@@ -301,7 +310,13 @@ class Guidance:
         while reached + 1 < len(self.legs) and \
                 along >= self.legs[reached + 1].start_m - cfg.turn_radius_m:
             reached += 1
+        if reached > self._leg and along - self._step_along < 0.5 * min(
+                1.0, self.legs[self._leg].length_m):
+            # not walked since the last step was said (it may still be being spoken or
+            # turned): a new direction now would be said from a heading about to change
+            return []
         if reached > self._leg:
+            self._step_along = along
             self._leg = reached
             return [self._step(Prompt(self._step_text(reached, along)))]
         k = self._leg + 1
