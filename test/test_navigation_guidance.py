@@ -312,3 +312,17 @@ def test_a_first_leg_of_a_step_is_skipped(planner):
     [start] = g.set_destination('Room 101', 0.0)
     assert start.text.endswith("Turn right to 3 o'clock, then walk 30 feet")
     assert g.update_pose(*px(14.6, 0.0), 0.0, 1.0) == []    # nothing more while standing
+
+
+def test_imprecise_poses_are_not_used(planner):
+    """A pose with a large position sigma moves nothing; a streak of them is 'lost'."""
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1, failure_streak=3))
+    g.update_pose(*px(2, 0), 0.0, 0.0, sigma_m=0.05)
+    g.set_destination('Room 110', 0.0)
+    assert g.update_pose(*px(9, 6), 90.0, 1.0, sigma_m=1.0) == []   # a weighted-average fix
+    assert g.update_pose(*px(9, 6), 90.0, 2.0, sigma_m=1.0) == []
+    assert g.position_px == pytest.approx(px(2, 0)) and g.replans == 0
+    [lost] = g.update_pose(*px(9, 6), 90.0, 3.0, sigma_m=1.0)
+    assert lost.kind == 'lost'
+    g.update_pose(*px(3, 0), 0.0, 4.0, sigma_m=0.1)                # a precise one: used
+    assert g.position_px == pytest.approx(px(3, 0)) and g.imprecise == 0

@@ -57,6 +57,7 @@ class GuidanceConfig:
     pose_jump_confirmations: int = 2
     start_confirmations: int = 2
     replan_confirmations: int = 2
+    max_position_sigma_m: float = 0.75
     start_agree_m: float = 1.0
 
     def check(self) -> 'GuidanceConfig':
@@ -66,6 +67,7 @@ class GuidanceConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
         for name in ('look_ahead_m', 'repeat_interval_s', 'replan_interval_s', 'merge_deg',
+                     'max_position_sigma_m',
                      'simplify_m', 'min_leg_m', 'max_walk_speed_mps', 'pose_jump_slack_m'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
@@ -117,6 +119,7 @@ class Guidance:
         self._gate = PoseGate(self.config.max_walk_speed_mps, self.config.pose_jump_slack_m,
                               self.config.pose_jump_confirmations)
         self.held_back = 0   # poses in a row the gate held back
+        self.imprecise = 0   # poses in a row less precise than max_position_sigma_m
         self._routed = False  # a route to the destination was planned at least once
         self._lost_said = False  # 'turn slowly' was asked since the last believed pose
         self._start_poses: List[np.ndarray] = []  # the latest poses while waiting to start
@@ -191,8 +194,22 @@ class Guidance:
         return self._lost_after(self.failures, now)
 
     def update_pose(self, x_px: float, y_px: float, heading_deg: float,
-                    now: float) -> List[Prompt]:
-        """Take a localized pose (floor-plan pixels, heading in deg) and return prompts."""
+                    now: float, sigma_m: Optional[float] = None) -> List[Prompt]:
+        """
+        Take a localized pose (floor-plan pixels, heading in deg) and return prompts.
+
+        ``sigma_m``: the pose's position standard deviation (from its covariance). A pose
+        less precise than ``max_position_sigma_m`` (0: take all) is not used: in the
+        closed-loop trials the localizer's weighted-average poses (sigma 1 m, no PnP)
+        were 4.2 m off in the median and their headings 151 deg off at p90, while its
+        PnP poses were 0.06 m off. ``failure_streak`` of them in a row are said like
+        lost localization.
+        """
+        limit = self.config.max_position_sigma_m
+        if sigma_m is not None and limit > 0 and sigma_m > limit:
+            self.imprecise += 1
+            return self._lost_after(self.imprecise, now)
+        self.imprecise = 0
         x_m, y_m = x_px * self.planner.meters_per_pixel, y_px * self.planner.meters_per_pixel
         if not self._gate.admit(x_m, y_m, now):
             self.held_back += 1

@@ -73,6 +73,10 @@ class PlannerNode(Node):
             replan_confirmations=declare(self, 'replan_confirmations', d.replan_confirmations,
                                          'Poses in a row off the route (or walking back) '
                                          'before a re-plan is said'),
+            max_position_sigma_m=declare(self, 'max_position_sigma_m', d.max_position_sigma_m,
+                                         'Poses whose position standard deviation (from '
+                                         'their covariance) is larger are not used, metres '
+                                         '(0: use all)'),
         )
         destination = declare(self, 'destination', '',
                               'Destination to guide to from start-up (empty: wait for one)')
@@ -119,7 +123,10 @@ class PlannerNode(Node):
             return
         x_px, y_px = self.map.frame.m_to_px([p.x, p.y])
         heading = yaw_to_heading(quaternion_to_yaw(q.x, q.y, q.z, q.w))
-        self._speak(self.guidance.update_pose(float(x_px), float(y_px), heading, self._now()))
+        cov = msg.pose.covariance
+        sigma = math.sqrt(max(cov[0], cov[7])) if max(cov[0], cov[7]) > 0 else None
+        self._speak(self.guidance.update_pose(float(x_px), float(y_px), heading, self._now(),
+                                              sigma_m=sigma))
 
     def _on_destination(self, msg: String) -> None:
         name = msg.data.strip()
