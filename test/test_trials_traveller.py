@@ -99,6 +99,10 @@ def test_look_ahead_lost_waiting_and_failing_sentences():
     h = tr.heading_deg
     _walk(tr, 1.0, 8.0)
     assert (tr.heading_deg - h) % 360 == pytest.approx(EXACT.slow_turn_dps, abs=1e-6)
+    tr.notice_speech(9.0)                                # a sentence starts: stops to listen
+    h = tr.heading_deg
+    _walk(tr, 1.0, 9.0)
+    assert tr.heading_deg == h and tr.mode == WAIT
     _say(tr, wording.waiting_for_position('Lab'), 9.0)
     assert tr.mode == WAIT
     x = tr.x_m

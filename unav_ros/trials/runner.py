@@ -399,6 +399,7 @@ class TrialRun:
                                              round(self.traveller.y_m, 3), verdict.judged,
                                              verdict.wrong, verdict.reason))
             self.heard_queue.append((end, heard))
+            self.traveller.notice_speech(self.t)
         self.heard_queue.sort(key=lambda h: h[0])
         while self.heard_queue and self.heard_queue[0][0] <= self.t + 1e-9:
             end, heard = self.heard_queue.pop(0)

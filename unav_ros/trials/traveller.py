@@ -15,7 +15,8 @@ What it does with each understood sentence (:mod:`unav_ros.trials.grammar`):
   ``drift_deg_per_sqrt_m``;
 * a look-ahead ("In 10 feet, turn left") keeps walking at least that far, then makes
   the turn and waits;
-* "I cannot see where you are" stops and turns slowly (``slow_turn_dps``);
+* "I cannot see where you are" stops and turns slowly (``slow_turn_dps``) until the
+  next sentence starts (a person stops turning to listen);
 * arrival, a stopped camera and the failing sentences stop it.
 
 It cannot walk through walls. Touching a wall at a glancing angle (within
@@ -190,6 +191,11 @@ class Traveller:
                 else:
                     turn = -turn if abs(turn) < 180.0 else 90.0
         self._start_turn(self._human_turn(turn), walk, now)
+
+    def notice_speech(self, now: float) -> None:
+        """A sentence starts: a traveller turning slowly stops to listen to it."""
+        if self.mode == TURN_SLOWLY:
+            self._set(WAIT, now)
 
     def wants_to_ask(self, now: float, listening: bool = False) -> bool:
         """
