@@ -193,7 +193,7 @@ class Traveller:
         self._start_turn(self._human_turn(turn), walk, now)
 
     def notice_speech(self, now: float) -> None:
-        """A sentence starts: a traveller turning slowly stops to listen to it."""
+        """Stop turning slowly to listen: a sentence starts."""
         if self.mode == TURN_SLOWLY:
             self._set(WAIT, now)
 
