@@ -192,6 +192,18 @@ class Episode:
         return None if self.detected_s is None else self.detected_s - self.start_s
 
 
+def route_before(routes: Sequence[Tuple[float, Optional[np.ndarray]]],
+                 t: float) -> Optional[np.ndarray]:
+    """
+    Return the route followed before the latest route change at or before ``t``.
+
+    ``routes``: (time, route points px or None) as the planner published them; a re-plan
+    sentence is judged against the route it replaced.
+    """
+    changes = [r for ts, r in routes if ts <= t + 1e-9]
+    return changes[-2] if len(changes) >= 2 else None
+
+
 def true_episodes(path: Sequence[Tuple[float, float, float, float]],
                   routes: Sequence[Tuple[float, Optional[np.ndarray]]],
                   replans_s: Sequence[float], mpp: float, config: JudgeConfig,

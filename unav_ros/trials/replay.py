@@ -12,7 +12,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from unav_ros.trials.grammar import parse, REPLAN_KINDS, UnknownSentence
-from unav_ros.trials.judge import Judge, JudgeConfig, true_episodes, TruePose
+from unav_ros.trials.judge import Judge, JudgeConfig, route_before, true_episodes, TruePose
 from unav_ros.trials.metrics import longest_silence_s
 
 
@@ -41,10 +41,6 @@ def score_replay(site, planner, spoken: Sequence[Dict[str, Any]],
         i = int(np.clip(np.searchsorted(times, t), 0, len(path) - 1))
         return TruePose(path[i][1], path[i][2], path[i][3])
 
-    def route_before(t: float):
-        changes = [r for ts, r in routes if ts <= t]
-        return changes[-2] if len(changes) >= 2 else None
-
     judged: List[Dict[str, Any]] = []
     unknown = 0
     for s in spoken:
@@ -55,7 +51,8 @@ def score_replay(site, planner, spoken: Sequence[Dict[str, Any]],
             unknown += 1
             continue
         verdict = judge.judge(heard, pose_at(start),
-                              route_before(start) if heard.kind in REPLAN_KINDS else None)
+                              route_before(routes, start) if heard.kind in REPLAN_KINDS
+                              else None)
         judged.append({'start_s': round(start, 3),
                        'end_s': round(start + float(s.get('duration_s', 0.0)), 3),
                        'text': heard.text, 'kind': heard.kind, 'judged': verdict.judged,

@@ -37,9 +37,10 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
+from unav_ros.bag.frames import ns_to_stamp, stamp_to_ns
 from unav_ros.geometry import quaternion_to_yaw, yaw_to_heading
 from unav_ros.trials.grammar import parse, REPLAN_KINDS, UnknownSentence
-from unav_ros.trials.judge import Judge, JudgeConfig, true_episodes, TruePose
+from unav_ros.trials.judge import Judge, JudgeConfig, route_before, true_episodes, TruePose
 from unav_ros.trials.metrics import longest_silence_s
 from unav_ros.trials.scenario import time_limit_s, TrialSpec
 from unav_ros.trials.traveller import Deviation, DONE, Traveller, TravellerConfig, WALK
@@ -169,9 +170,7 @@ class _Graph:
 
     def publish_clock(self, t_s: float) -> None:
         """Publish simulated time ``t_s``."""
-        msg = self._Clock()
-        msg.clock.sec, msg.clock.nanosec = _sec_nsec(t_s)
-        self.clock_pub.publish(msg)
+        self.clock_pub.publish(self._Clock(clock=_stamp_msg(t_s)))
 
     def say(self, publisher, text: str) -> None:
         """Publish a String."""
@@ -182,13 +181,13 @@ class _Graph:
         self.client.close()
 
 
-def _sec_nsec(t_s: float):
-    ns = int(round(t_s * 1e9))
-    return ns // 10**9, ns % 10**9
+def _stamp_msg(t_s: float):
+    """Return seconds as a ``builtin_interfaces/Time``."""
+    return ns_to_stamp(int(round(t_s * 1e9)))
 
 
 def _stamp_s(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
+    return stamp_to_ns(stamp) * 1e-9
 
 
 class TrialRun:
@@ -392,7 +391,7 @@ class TrialRun:
                 continue
             previous = None
             if heard.kind in REPLAN_KINDS:
-                previous = self._route_before(start)
+                previous = route_before(self.routes, start)
             verdict = self.judge.judge(heard, self.true_pose(), previous)
             self.utterances.append(Utterance(round(start, 3), round(end, 3), text, heard.kind,
                                              round(self.traveller.x_m, 3),
@@ -406,13 +405,6 @@ class TrialRun:
             if heard.kind == 'arrived' and self.arrived_s is None:
                 self.arrived_s = end
             self.traveller.hear(heard, self.t)
-
-    def _route_before(self, t: float) -> Optional[np.ndarray]:
-        """Return the route followed before the latest route change at or before ``t``."""
-        changes = [i for i, (ts, _) in enumerate(self.routes) if ts <= t + 1e-9]
-        if len(changes) < 2:
-            return None
-        return self.routes[changes[-2]][1]
 
     # --- the result ------------------------------------------------------------------
 
@@ -465,12 +457,6 @@ class TrialRun:
             [[[round(float(v), 1) for v in p] for p in pts] if pts is not None else []
              for _, pts in self.routes],
             [asdict(c) for c in tr.collisions], [asdict(e) for e in episodes])
-
-
-def _stamp_msg(t_s: float):
-    from builtin_interfaces.msg import Time
-    sec, nsec = _sec_nsec(t_s)
-    return Time(sec=sec, nanosec=nsec)
 
 
 def run_trial(site, map_dir: Path, spec: TrialSpec, out_dir: Path, domain_id: int,

@@ -286,10 +286,8 @@ class Traveller:
         self._set(WAIT, now)
         return 0.0
 
-    def _contact(self, q: np.ndarray, slack: float = 0.0):
-        """Return (nearest wall point, unit normal towards q) if q is within the radius."""
-        if not len(self.walls_m):
-            return None, None
+    def _nearest_wall(self, q: np.ndarray):
+        """Return (distance, nearest point, direction) of the wall nearest to point q."""
         a, b = self.walls_m[:, 0], self.walls_m[:, 1]
         ab = b - a
         t = np.clip(np.einsum('ij,ij->i', q - a, ab) / np.maximum(
@@ -297,13 +295,20 @@ class Traveller:
         nearest = a + t[:, None] * ab
         d = np.linalg.norm(q - nearest, axis=1)
         i = int(np.argmin(d))
-        if d[i] >= self.config.radius_m - slack:
+        return float(d[i]), nearest[i], ab[i]
+
+    def _contact(self, q: np.ndarray, slack: float = 0.0):
+        """Return (nearest wall point, unit normal towards q) if q is within the radius."""
+        if not len(self.walls_m):
             return None, None
-        if d[i] < 1e-9:
-            n = np.array([-ab[i][1], ab[i][0]]) / max(np.linalg.norm(ab[i]), 1e-12)
+        d, nearest, ab = self._nearest_wall(q)
+        if d >= self.config.radius_m - slack:
+            return None, None
+        if d < 1e-9:
+            n = np.array([-ab[1], ab[0]]) / max(np.linalg.norm(ab), 1e-12)
         else:
-            n = (q - nearest[i]) / d[i]
-        return nearest[i], n
+            n = (q - nearest) / d
+        return nearest, n
 
     def _exact_step_collides(self) -> bool:
         """Tell whether the current step, made exactly as spoken, walks into a wall."""
@@ -327,12 +332,7 @@ class Traveller:
 
     def wall_clearance_m(self) -> float:
         """Distance from the traveller's centre to the nearest wall."""
-        a, b = self.walls_m[:, 0], self.walls_m[:, 1]
-        p = np.array([self.x_m, self.y_m])
-        ab = b - a
-        t = np.clip(np.einsum('ij,ij->i', p - a, ab) / np.maximum(
-            np.einsum('ij,ij->i', ab, ab), 1e-18), 0.0, 1.0)
-        return float(np.min(np.linalg.norm(a + t[:, None] * ab - p, axis=1)))
+        return self._nearest_wall(np.array([self.x_m, self.y_m]))[0]
 
     def _start_turn(self, turn_deg: float, walk_m: Optional[float], now: float) -> None:
         self._target_heading = normalize_heading_deg(self.heading_deg + turn_deg)
