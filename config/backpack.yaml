@@ -38,6 +38,13 @@ localizer_node:
     matcher_conf: '{}'
     global_conf: '{}'
     evolution: false
+    # The tracker (unav/pose): a particle filter over the fixes (unav/fix) on the floor plan.
+    tracking: true
+    max_speed_mps: 2.0           # fastest plausible walk
+    gate_chi2: 16.27             # a fix farther than this (Mahalanobis^2) is an outlier
+    confirm_fixes: 2             # agreeing fixes before a new track is published
+    relocalize_fixes: 3          # agreeing outliers in a row that move the track (a jump)
+    lost_after_s: 6.0            # no accepted fix this long: the track is dropped
 
 planner_node:
   ros__parameters:
@@ -48,9 +55,6 @@ planner_node:
     off_route_m: 3.0
     repeat_interval_s: 10.0
     failure_streak: 3
-    max_walk_speed_mps: 2.0      # a pose farther than 3 m + 2 m/s x elapsed from the last
-    pose_jump_slack_m: 3.0       # one is held back until 2 poses in a row agree
-    pose_jump_confirmations: 2
 
 speech_node:
   ros__parameters:

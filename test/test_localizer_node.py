@@ -1,4 +1,4 @@
-"""localizer_node as its own process: poses and status from images, bad input, no camera."""
+"""localizer_node as its own process: fixes, tracked poses and status; bad input; no camera."""
 
 import csv
 import json
@@ -24,7 +24,8 @@ def _stamp(msg) -> float:
 def test_localizer_node_publishes_poses_and_reports_faults(small_site, small_map, tmp_path,
                                                            ros_domain, ros_client):
     rows = list(csv.DictReader(open(small_site / 'queries' / 'queries.csv')))[:6]
-    poses = ros_client.collect(PoseWithCovarianceStamped, 'unav/pose')
+    poses = ros_client.collect(PoseWithCovarianceStamped, 'unav/fix')
+    tracked = ros_client.collect(PoseWithCovarianceStamped, 'unav/pose')
     statuses = ros_client.collect(String, 'unav/status')
     pub = ros_client.node.create_publisher(Image, 'image_raw', qos_profile_sensor_data)
 
@@ -88,6 +89,30 @@ def test_localizer_node_publishes_poses_and_reports_faults(small_site, small_map
         cov = np.array(pose.pose.covariance).reshape(6, 6)
         assert cov[0, 0] > 0 and cov[1, 1] > 0 and cov[5, 5] > 0
     assert all('frames_dropped' in a and 'timing_ms' in a for a in attempts() if a['ok'])
+
+    # the tracked poses: the three views of point 0 start a track (two agreeing fixes),
+    # point 1, 14.8 m away one second later, is a jump believed after three agreeing fixes
+    fixed = {_stamp(p) for p in poses}
+    assert tracked and len(tracked) < len(poses), (len(tracked), len(poses))
+    last = None
+    for pose in tracked:
+        stamp = _stamp(pose)
+        assert stamp in fixed and pose.header.frame_id == 'map'
+        status = by_stamp[stamp]
+        assert status['tracked'] and status['pose_source'] == 'track'
+        assert status['track']['believed'] and status['track']['state'] == 'tracking'
+        p = pose.pose.pose.position
+        row = truth[stamp]
+        if status['track']['event'] == 'outlier':   # the jump not believed yet: stays put
+            assert last is not None and math.hypot(p.x - last.x, p.y - last.y) < 1.0
+        else:
+            assert math.hypot(p.x - float(row['x_m']), p.y - float(row['y_m'])) < 3.0
+        last = p
+        cov = np.array(pose.pose.covariance).reshape(6, 6)
+        assert 0 < cov[0, 0] < 25.0 and cov[5, 5] > 0
+    first = by_stamp[min(fixed)]
+    assert first['track']['event'] == 'start' and not first['tracked']
+    assert not any(a.get('tracked') for a in attempts() if not a['ok'])
 
 
 def test_localizer_node_exits_clearly_without_a_map(tmp_path, ros_domain):

@@ -244,9 +244,8 @@ def test_pose_outside_the_map_waits_for_a_better_one(planner):
     assert p.message == '!I cannot find a route to Room 110 from here'
     assert g.state == 'waiting'
     assert g.update_pose(*px(10, -5), 0.0, 2.0) == []   # same prompt: rate-limited
-    assert g.update_pose(*px(2, 0), 0.0, 3.0) == []     # 9.4 m in 1 s: held back once
-    assert g.update_pose(*px(2.5, 0), 0.0, 4.0) == []   # confirmed: the first start pose
-    [p] = g.update_pose(*px(2.7, 0), 0.0, 4.5)          # two agree (start_confirmations)
+    assert g.update_pose(*px(2, 0), 0.0, 3.0) == []     # inside: the first start pose
+    [p] = g.update_pose(*px(2.5, 0), 0.0, 4.0)          # two agree (start_confirmations)
     assert p.text.startswith('Route to Room 110, ') and g.state == 'navigating'
 
 

@@ -113,6 +113,8 @@ def test_four_nodes_guide_the_walk(small_site, small_map, tmp_path, ros_domain, 
     print(f'{len(frames)}/{len(rows)} frames seen, {len(poses)} poses, errors (m): '
           f'{[round(e, 2) for e in errors]}')
     assert statistics.median(errors) < 2.0, errors
+    # the tracker keeps single wrong fixes off unav/pose (a 12.9 m one reached it before)
+    assert max(errors) < 5.0, errors
     assert sum(e < 3.0 for e in errors) >= 0.8 * len(errors), errors
     assert max(a['frames_dropped'] for a in attempts) > 0  # newest frame only, rest dropped
     assert any(len(r.poses) >= 2 for r in routes)  # the route to the goal was published

@@ -9,11 +9,10 @@ traveller's own heading, announces arrival within ``arrival_radius_m``,
 re-plans when the traveller strays more than ``off_route_m`` from the route or
 walks back more than ``wrong_way_m`` against it, asks the traveller to turn
 slowly after ``failure_streak`` localization failures in a row, and does not
-repeat the same prompt within ``repeat_interval_s``. A pose farther from the
-last one than a walker can go (``pose_jump_slack_m`` plus ``max_walk_speed_mps``
-times the time between them) is held back until ``pose_jump_confirmations``
-poses in a row agree (:mod:`unav_ros.navigation.pose_gate`); ``failure_streak``
-held-back poses in a row are said like failures.
+repeat the same prompt within ``repeat_interval_s``. The poses are believed as
+given: outliers, jumps and walls are the tracker's business
+(:mod:`unav_ros.tracking`, in the localizer node), which publishes only a pose it
+believes.
 """
 
 from dataclasses import dataclass
@@ -26,7 +25,6 @@ import numpy as np
 from unav_ros.navigation import wording
 from unav_ros.navigation.instructions import (arrival_sentence, heading_between_deg, Leg,
                                               relative_hour, route_legs)
-from unav_ros.navigation.pose_gate import PoseGate
 from unav_ros.navigation.route import Route, RouteError, RoutePlanner
 from unav_ros.status import NO_CAMERA_IMAGES
 
@@ -52,9 +50,6 @@ class GuidanceConfig:
     merge_deg: float = 15.0
     simplify_m: float = 0.5
     min_leg_m: float = 3.0
-    max_walk_speed_mps: float = 2.0
-    pose_jump_slack_m: float = 3.0
-    pose_jump_confirmations: int = 2
     start_confirmations: int = 2
     replan_confirmations: int = 2
     max_position_sigma_m: float = 0.75
@@ -68,13 +63,12 @@ class GuidanceConfig:
                 raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
         for name in ('look_ahead_m', 'repeat_interval_s', 'replan_interval_s', 'merge_deg',
                      'max_position_sigma_m',
-                     'simplify_m', 'min_leg_m', 'max_walk_speed_mps', 'pose_jump_slack_m'):
+                     'simplify_m', 'min_leg_m'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
         if not self.start_agree_m > 0:
             raise ValueError(f'start_agree_m must be > 0, got {self.start_agree_m}')
-        for name in ('failure_streak', 'pose_jump_confirmations', 'start_confirmations',
-                     'replan_confirmations'):
+        for name in ('failure_streak', 'start_confirmations', 'replan_confirmations'):
             if getattr(self, name) < 1:
                 raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
         return self
@@ -116,9 +110,6 @@ class Guidance:
         self._last_replan = -math.inf
         self._last_said: Dict[str, Tuple[str, float]] = {}
         self._last_step: Optional[Prompt] = None
-        self._gate = PoseGate(self.config.max_walk_speed_mps, self.config.pose_jump_slack_m,
-                              self.config.pose_jump_confirmations)
-        self.held_back = 0   # poses in a row the gate held back
         self.imprecise = 0   # poses in a row less precise than max_position_sigma_m
         self._routed = False  # a route to the destination was planned at least once
         self._lost_said = False  # 'turn slowly' was asked since the last believed pose
@@ -210,13 +201,6 @@ class Guidance:
             self.imprecise += 1
             return self._lost_after(self.imprecise, now)
         self.imprecise = 0
-        x_m, y_m = x_px * self.planner.meters_per_pixel, y_px * self.planner.meters_per_pixel
-        if not self._gate.admit(x_m, y_m, now):
-            self.held_back += 1
-            LOG.info('holding back a pose %.1f m from the last one (%d in a row)',
-                     self._gate.distance_m(x_m, y_m), self.held_back)
-            return self._lost_after(self.held_back, now)
-        self.held_back = 0
         self.position_px = np.array([x_px, y_px], dtype=np.float64)
         self.heading_deg = float(heading_deg)
         self.failures = 0

@@ -4,12 +4,21 @@ localizer_node: localizes camera frames against the map; publishes pose and stat
 Thin glue over :class:`unav_ros.localization.Localizer`. The image callback only
 puts the message in a one-slot mailbox (:class:`LatestFrame`); a worker thread
 takes the newest frame, localizes it at most ``max_rate`` times per second and
-publishes ``unav/pose`` (geometry_msgs/PoseWithCovarianceStamped, frame ``map``,
-REP-103, stamped with the image's stamp) on success and ``unav/status``
-(std_msgs/String, JSON) for every attempt. Frames that arrive while a
-localization runs are dropped and counted. With no frame for ``camera_timeout``
-seconds the status says so (``reason: "no camera images"``), repeatedly, so the
-planner can tell the traveller.
+publishes, stamped with the image's stamp, in frame ``map`` (REP-103):
+
+* ``unav/fix`` (geometry_msgs/PoseWithCovarianceStamped): the raw per-frame
+  localization, on every success (what ``unav eval`` scores);
+* ``unav/pose`` (the same type): the tracked pose
+  (:class:`unav_ros.tracking.Tracker`, a particle filter over the fixes that
+  rejects outliers, keeps the track out of walls and re-localizes after agreeing
+  fixes), whenever the track is believed; with ``tracking`` false, the raw fix;
+* ``unav/status`` (std_msgs/String, JSON) for every attempt: the localization's
+  outcome, plus ``tracked`` (a pose went out on ``unav/pose`` for this frame),
+  ``pose_source`` ('track', 'fix' or null) and ``track`` (the tracker's state).
+
+Frames that arrive while a localization runs are dropped and counted. With no
+frame for ``camera_timeout`` seconds the status says so (``reason: "no camera
+images"``), repeatedly, so the planner can tell the traveller.
 
 Every option of :class:`~unav_ros.localization.config.LocalizerConfig` is a
 parameter of the same name; its dict options (``extractor_conf``,
@@ -25,6 +34,7 @@ import time
 from typing import Any, Dict, Optional
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
+import numpy as np
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data, QoSProfile
 from sensor_msgs.msg import CompressedImage, Image
@@ -41,6 +51,7 @@ from unav_ros.nodes.latest_frame import LatestFrame, RateLimiter
 from unav_ros.nodes.params import declare
 from unav_ros.nodes.spin import spin_node
 from unav_ros.status import NO_CAMERA_IMAGES
+from unav_ros.tracking import Fix, Tracker, TrackerConfig, walls_of_map
 
 # Yaw variance published with a pose (rad^2): PnP headings are good to a few degrees,
 # the paper's weighted-average fallback keeps the PnP heading but its position is coarser.
@@ -65,6 +76,23 @@ OPTION_HELP = {
 }
 
 
+TRACKER_HELP = {
+    'particles': 'Tracker particles (more: smoother, slower)',
+    'max_speed_mps': 'Fastest plausible walk, m/s (the tracker caps its particles at it)',
+    'accel_sigma_mps2': 'Random acceleration of the walker model, m/s^2',
+    'turn_sigma_dps': 'Random turning of the heading, deg per square-root second',
+    'min_fix_sigma_m': 'Least position standard deviation believed of a fix, metres',
+    'min_fix_sigma_yaw_deg': 'Least heading standard deviation believed of a fix, degrees',
+    'gate_chi2': 'Squared Mahalanobis distance (position and heading) beyond which a fix is '
+                 'an outlier (16.27: 99.9 %, 3 degrees of freedom)',
+    'confirm_fixes': 'Agreeing fixes before a new track is published (1: the first fix)',
+    'relocalize_fixes': 'Agreeing outliers in a row that move the track there (a jump)',
+    'lost_after_s': 'Seconds without an accepted fix before the track is dropped',
+    'max_sigma_m': 'A track broader than this (metres) is dropped',
+    'seed': 'Random seed of the particle filter',
+}
+
+
 def _default(f) -> Any:
     if f.default is not MISSING:
         return f.default
@@ -72,7 +100,7 @@ def _default(f) -> Any:
 
 
 class LocalizerNode(Node):
-    """Subscribes ``image_raw``; publishes ``unav/pose`` and ``unav/status``."""
+    """Subscribes ``image_raw``; publishes ``unav/fix``, ``unav/pose`` and ``unav/status``."""
 
     def __init__(self) -> None:
         super().__init__('localizer_node')
@@ -86,11 +114,18 @@ class LocalizerNode(Node):
         self.camera_timeout = declare(self, 'camera_timeout', 3.0, 'Seconds without images '
                                       'before the status reports that the camera stopped')
         self.config = self._declare_config()
+        self.tracking = declare(self, 'tracking', True, 'Publish the tracked pose on '
+                                'unav/pose (false: the raw fix, as on unav/fix)')
+        tracker_config = self._declare_tracker()
         if not map_dir:
             raise ConfigError('parameter map_dir is required (a map directory)')
         started = time.monotonic()
         self.localizer = Localizer.from_map_dir(map_dir, self.config)
         self.get_logger().info(f'map {map_dir} loaded in {time.monotonic() - started:.1f} s')
+        walls = walls_of_map(self.localizer.map)
+        self.tracker = Tracker(tracker_config, walls)
+        if self.tracking:
+            self.get_logger().info(f'tracking on, {len(walls) if walls else 0} wall segments')
         self.slot = LatestFrame()
         self.limiter = RateLimiter(self.max_rate)
         self.bad_kinds: Dict[str, int] = {}
@@ -100,6 +135,7 @@ class LocalizerNode(Node):
         self.started_time = self._clock_s()
         self.last_timeout_report = -float('inf')
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'unav/pose', 10)
+        self.fix_pub = self.create_publisher(PoseWithCovarianceStamped, 'unav/fix', 10)
         self.status_pub = self.create_publisher(String, 'unav/status', QoSProfile(depth=10))
         if use_compressed:
             self.create_subscription(CompressedImage, 'image_raw/compressed', self._on_image,
@@ -127,6 +163,14 @@ class LocalizerNode(Node):
             else:
                 values[f.name] = declare(self, f.name, default, help_text)
         return LocalizerConfig.from_dict(values)
+
+    def _declare_tracker(self) -> TrackerConfig:
+        values = {f.name: declare(self, f.name, _default(f), TRACKER_HELP[f.name])
+                  for f in fields(TrackerConfig)}
+        try:
+            return TrackerConfig(**values).check()
+        except ValueError as exc:
+            raise ConfigError(f'tracker parameter: {exc}') from exc
 
     def _clock_s(self) -> float:
         """Return the node's clock in seconds (simulated time under use_sim_time)."""
@@ -188,32 +232,34 @@ class LocalizerNode(Node):
             status = result.to_json()
             status.pop('cam_to_world', None)
             status['latency_ms'] = round(1000.0 * (time.monotonic() - started), 1)
-            if result.ok and result.x_m is not None:
-                self.successes += 1
-                self.pose_pub.publish(self._pose(result, msg.header.stamp))
+            status.update(self._publish_poses(result, msg.header.stamp))
             self._publish_status(status, stamp=msg.header.stamp)
 
-    def _pose(self, result, stamp) -> PoseWithCovarianceStamped:
-        msg = PoseWithCovarianceStamped()
-        msg.header.stamp = stamp
-        msg.header.frame_id = 'map'
-        msg.pose.pose.position.x = float(result.x_m)
-        msg.pose.pose.position.y = float(result.y_m)
-        qx, qy, qz, qw = yaw_to_quaternion(float(result.yaw))
-        o = msg.pose.pose.orientation
-        o.x, o.y, o.z, o.w = qx, qy, qz, qw
-        cov = [0.0] * 36
-        cxy = result.covariance_xy
-        if cxy is not None:
-            cov[0], cov[1], cov[6], cov[7] = (float(cxy[0][0]), float(cxy[0][1]),
-                                              float(cxy[1][0]), float(cxy[1][1]))
-        else:
-            cov[0] = cov[7] = 1.0
-        cov[14] = cov[21] = cov[28] = UNKNOWN_VARIANCE
-        cov[35] = YAW_VARIANCE.get(result.position_source or 'weighted',
+    def _publish_poses(self, result, stamp) -> Dict[str, Any]:
+        """Publish the fix and the tracked pose of one attempt; return their status fields."""
+        t = stamp.sec + stamp.nanosec * 1e-9
+        if not (result.ok and result.x_m is not None):
+            track = self.tracker.predict(t) if self.tracking else None
+            return {'tracked': False, 'pose_source': None,
+                    'track': track.to_json() if track is not None else None}
+        self.successes += 1
+        cov = (np.asarray(result.covariance_xy, np.float64) if result.covariance_xy is not None
+               else np.eye(2))
+        var_yaw = YAW_VARIANCE.get(result.position_source or 'weighted',
                                    YAW_VARIANCE['weighted'])
-        msg.pose.covariance = cov
-        return msg
+        fix_msg = _pose_msg(stamp, float(result.x_m), float(result.y_m), float(result.yaw),
+                            cov, var_yaw)
+        self.fix_pub.publish(fix_msg)
+        if not self.tracking:
+            self.pose_pub.publish(fix_msg)
+            return {'tracked': True, 'pose_source': 'fix', 'track': None}
+        track = self.tracker.update(Fix(t, float(result.x_m), float(result.y_m),
+                                        float(result.yaw), cov, math.sqrt(var_yaw)))
+        if track.believed:
+            self.pose_pub.publish(_pose_msg(stamp, track.x_m, track.y_m, track.yaw,
+                                            track.cov_xy, track.sigma_yaw ** 2))
+        return {'tracked': track.believed, 'pose_source': 'track' if track.believed else None,
+                'track': track.to_json()}
 
     def _publish_status(self, status: Dict[str, Any], stamp=None) -> None:
         received, dropped = self.slot.counts()
@@ -230,6 +276,26 @@ class LocalizerNode(Node):
         self.slot.close()
         self._worker.join(timeout=10.0)
         super().destroy_node()
+
+
+def _pose_msg(stamp, x_m: float, y_m: float, yaw: float, cov_xy: np.ndarray,
+              var_yaw: float) -> PoseWithCovarianceStamped:
+    """Build a floor pose in ``map``: x, y, yaw and their covariance; z, roll, pitch unknown."""
+    msg = PoseWithCovarianceStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = 'map'
+    msg.pose.pose.position.x = float(x_m)
+    msg.pose.pose.position.y = float(y_m)
+    qx, qy, qz, qw = yaw_to_quaternion(float(yaw))
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = qx, qy, qz, qw
+    cov = [0.0] * 36
+    cov[0], cov[1], cov[6], cov[7] = (float(cov_xy[0][0]), float(cov_xy[0][1]),
+                                      float(cov_xy[1][0]), float(cov_xy[1][1]))
+    cov[14] = cov[21] = cov[28] = UNKNOWN_VARIANCE
+    cov[35] = float(var_yaw)
+    msg.pose.covariance = cov
+    return msg
 
 
 def main(args=None) -> int:

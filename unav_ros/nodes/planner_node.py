@@ -56,15 +56,6 @@ class PlannerNode(Node):
                                       'Least time between two re-plans, seconds'),
             failure_streak=declare(self, 'failure_streak', d.failure_streak,
                                    'Localization failures in a row before asking to turn'),
-            max_walk_speed_mps=declare(self, 'max_walk_speed_mps', d.max_walk_speed_mps,
-                                       'Fastest plausible walk, m/s; a pose out of reach of '
-                                       'the last one is held back'),
-            pose_jump_slack_m=declare(self, 'pose_jump_slack_m', d.pose_jump_slack_m,
-                                      'Localization error allowed on top of the walk, metres'),
-            pose_jump_confirmations=declare(self, 'pose_jump_confirmations',
-                                            d.pose_jump_confirmations,
-                                            'Agreeing poses in a row before a jump is believed '
-                                            '(1: believe every pose)'),
             start_confirmations=declare(self, 'start_confirmations', d.start_confirmations,
                                         'Poses in a row that must agree (within '
                                         'start_agree_m) before a route starts'),
@@ -149,7 +140,8 @@ class PlannerNode(Node):
     def _on_status(self, msg: String) -> None:
         try:
             status = json.loads(msg.data)
-            ok = bool(status['ok'])
+            # a localization the tracker did not believe (yet) guides no one: a failure
+            ok = bool(status['ok']) and bool(status.get('tracked', True))
         except (ValueError, TypeError, KeyError):
             self._warn_once('status', f'ignoring unav/status without a JSON "ok": {msg.data!r}')
             return

@@ -1,0 +1,145 @@
+"""The tracker on crafted fix sequences: outliers, walls, gaps, kidnapping, look-alikes."""
+
+import math
+
+import numpy as np
+import pytest
+
+from unav_ros.tracking import Fix, Tracker, TrackerConfig, Walls
+
+SIGMA = 0.1
+
+
+def fix(t, x, y, yaw=0.0, sigma=SIGMA):
+    return Fix(t, x, y, yaw, np.eye(2) * sigma ** 2, math.radians(3.0))
+
+
+def walk(tracker, xs, y=0.0, t0=0.0, dt=0.5, seed=0, noise=0.05):
+    """Feed fixes along a straight walk in +x; return the tracked poses."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k, x in enumerate(xs):
+        out.append(tracker.update(fix(t0 + k * dt, x + rng.normal(0, noise),
+                                      y + rng.normal(0, noise))))
+    return out
+
+
+def test_a_single_outlier_does_not_move_the_track():
+    t = Tracker()
+    poses = walk(t, [0.5 * k for k in range(10)])
+    assert poses[0].believed is False and poses[0].state == 'tentative'
+    assert all(p.believed for p in poses[1:])
+    wrong = t.update(fix(5.0, 5.0 + 10.0, 6.0))       # 11.7 m off, at 0.5 m/s walking
+    assert wrong.event == 'outlier' and wrong.believed and wrong.mahalanobis2 > 100
+    assert math.hypot(wrong.x_m - 5.0, wrong.y_m) < 0.5
+    after = walk(t, [5.5, 6.0, 6.5], t0=5.5)
+    assert all(p.event == 'fix' for p in after)
+    assert math.hypot(after[-1].x_m - 6.5, after[-1].y_m) < 0.3
+    assert t.counts['outliers'] == 1 and t.counts['relocalized'] == 0
+
+
+def test_a_fix_beyond_a_wall_does_not_pull_the_track_through_it():
+    """A look-alike fix 1.5 m away in the next room, precise enough to pass the gate."""
+    def final_y(walls):
+        t = Tracker(TrackerConfig(seed=3), walls)
+        for k in range(6):
+            t.update(fix(0.5 * k, 0.0, 0.0))
+        pose = None
+        for k in range(3):
+            pose = t.update(fix(3.0 + 0.5 * k, 0.0, 1.5, sigma=0.8))
+        return pose
+
+    wall = Walls(np.array([[[-20.0, 1.0], [20.0, 1.0]]]))
+    walled, open_floor = final_y(wall), final_y(None)
+    assert walled.event == 'fix' and open_floor.event == 'fix'   # both took the fixes
+    assert walled.y_m < 1.0, walled                  # the track stayed in its corridor
+    assert open_floor.y_m > walled.y_m + 0.2, (open_floor, walled)
+
+
+def test_a_gap_grows_the_uncertainty_then_a_far_fix_is_taken():
+    t = Tracker()
+    walk(t, [0.5 * k for k in range(6)])             # 1 m/s along x until t = 2.5 s
+    sigma_before = t.predict(2.5).sigma_m
+    later = t.predict(5.5)
+    assert later is not None and later.sigma_m > 3 * sigma_before
+    back = t.update(fix(6.0, 6.0, 0.0))              # walked on 3.5 m during the gap
+    assert back.event == 'fix' and back.believed
+    assert math.hypot(back.x_m - 6.0, back.y_m) < 0.5
+
+
+def test_a_track_without_fixes_is_dropped_after_lost_after_s():
+    t = Tracker(TrackerConfig(lost_after_s=4.0))
+    walk(t, [0.0, 0.0, 0.0])
+    assert t.predict(4.5) is not None
+    assert t.predict(6.0) is None and t.state == 'none'
+    assert t.counts['dropped'] == 1
+    restart = t.update(fix(6.5, 3.0, 0.0))
+    assert restart.event == 'start' and not restart.believed
+
+
+def test_a_kidnapped_traveller_is_relocalized_by_agreeing_fixes():
+    cfg = TrackerConfig()
+    t = Tracker(cfg)
+    walk(t, [0.5 * k for k in range(10)])            # to (4.5, 0) at t = 4.5 s
+    poses = walk(t, [15.0 + 0.5 * k for k in range(6)], y=10.0, t0=5.0, seed=1)
+    events = [p.event for p in poses]
+    assert events[:cfg.relocalize_fixes - 1] == ['outlier'] * (cfg.relocalize_fixes - 1)
+    assert events[cfg.relocalize_fixes - 1] == 'relocalized'
+    assert all(e == 'fix' for e in events[cfg.relocalize_fixes:])
+    assert all(p.believed for p in poses)
+    last = poses[-1]
+    assert math.hypot(last.x_m - 17.5, last.y_m - 10.0) < 0.3
+    # time from the jump to the first pose at the new place
+    first_there = next(p for p in poses if math.hypot(p.x_m - 15, p.y_m - 10) < 3)
+    assert first_there.stamp_s - 5.0 <= 1.0 + 1e-9
+
+
+def test_fixes_alternating_between_look_alike_places_are_never_believed():
+    t = Tracker()
+    for k in range(8):
+        x, y = (0.0, 0.0) if k % 2 == 0 else (20.0, 0.0)
+        pose = t.update(fix(0.5 * k, x, y))
+        assert not pose.believed, (k, pose)
+    confirmed = [t.update(fix(4.0 + 0.5 * k, 0.1, 0.0)) for k in range(2)]
+    assert [p.believed for p in confirmed] == [False, True]
+    assert math.hypot(confirmed[-1].x_m, confirmed[-1].y_m) < 0.3
+
+
+def test_a_stopped_traveller_is_held_steadier_than_the_raw_fixes():
+    ratios = []
+    for seed in (7, 8, 9):
+        t = Tracker(TrackerConfig(seed=seed))
+        rng = np.random.default_rng(seed)
+        raw, tracked = [], []
+        for k in range(40):
+            z = rng.normal(0.0, 0.15, 2)
+            raw.append(z)
+            pose = t.update(fix(0.5 * k, *z, sigma=0.15))
+            tracked.append((pose.x_m, pose.y_m))
+        raw, tracked = np.array(raw[5:]), np.array(tracked[5:])
+        assert np.linalg.norm(tracked.mean(axis=0)) < 0.1
+        ratios.append(np.linalg.norm(tracked, axis=1).mean() / np.linalg.norm(raw, axis=1).mean())
+    assert np.mean(ratios) < 0.9, ratios
+
+
+def test_the_heading_follows_a_turn():
+    t = Tracker()
+    for k in range(12):
+        yaw = 0.0 if k < 6 else math.pi / 2              # a 90 deg turn at 3 s
+        pose = t.update(fix(0.5 * k, 0.0, 0.0, yaw=yaw))
+    assert abs(pose.yaw - math.pi / 2) < math.radians(3.0)
+
+
+def test_a_clock_going_back_resets_the_track():
+    t = Tracker()
+    walk(t, [0.0, 0.5, 1.0], t0=10.0)
+    pose = t.update(fix(2.0, 1.0, 0.0))
+    assert pose.event == 'start' and t.counts['dropped'] == 1
+
+
+@pytest.mark.parametrize('bad', [{'particles': 3}, {'max_speed_mps': 0.0},
+                                 {'gate_chi2': float('nan')}, {'confirm_fixes': 0},
+                                 {'relocalize_fixes': 0}, {'lost_after_s': -1.0}])
+def test_bad_options_are_named(bad):
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        Tracker(TrackerConfig(**bad))
