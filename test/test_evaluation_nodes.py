@@ -44,4 +44,9 @@ def test_through_nodes_agrees_with_in_process(small_map, short_bag, ros_domain, 
             assert s.direction_error_deg == pytest.approx(d.direction_error_deg, abs=1e-4)
             assert {'match', 'total', 'node_latency'} <= set(s.timings_ms)
     assert (tmp_path / 'out' / 'heatmap.png').is_file()
+    # the node's tracked poses (unav/pose) beside its fixes (unav/fix)
+    tracked = {s.stamp_ns: s for s in report.tracked.samples}
+    assert set(tracked) == {s.stamp_ns for s in report.samples}
+    assert all(s.localized for s in report.samples if tracked[s.stamp_ns].localized)
+    assert (tmp_path / 'out' / 'tracked' / 'samples.csv').is_file()
     assert 'map' in (tmp_path / 'out' / 'localizer_node.log').read_text()

@@ -124,3 +124,24 @@ def test_bad_input_is_one_clear_line(small_map, tmp_path, capsys):
     assert '--bag or --queries' in capsys.readouterr().err
     with pytest.raises(EvalError, match='no floor plan|map.json|not'):
         evaluate_bag(tmp_path, Path(tmp_path / 'nope'))
+
+
+def test_tracked_poses_are_reported_beside_the_fixes(walk_bag, walk_report):
+    """The runtime tracker's poses, per frame, with their own CSV, JSON and heat map."""
+    _, rows = walk_bag
+    report, out = walk_report
+    tracked = report.tracked
+    assert tracked is not None and len(tracked.samples) == len(rows)
+    raw = {s.stamp_ns: s for s in report.samples}
+    for s in tracked.samples:   # a believed pose needs a fix of that frame
+        assert not s.localized or raw[s.stamp_ns].localized
+    t, r = tracked.summary(), report.summary()
+    assert 0 < t['localized'] <= r['localized']
+    assert not tracked.samples[0].localized   # a track is believed after two agreeing fixes
+    assert t['location_error_m']['median'] < 1.0
+    assert t['location_error_m']['max'] <= r['location_error_m']['max'] + 0.5
+    written = list(csv.DictReader((out / 'tracked' / 'samples.csv').read_text().splitlines()))
+    assert len(written) == len(rows) and (out / 'tracked' / 'heatmap.png').is_file()
+    assert json.loads((out / 'report.json').read_text())['tracked_summary']['localized'] == \
+        t['localized']
+    assert any(line.startswith('tracked poses') for line in report.summary_lines())

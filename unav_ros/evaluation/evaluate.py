@@ -105,7 +105,9 @@ def evaluate_bag(map_dir: PathLike, bag: PathLike, out_dir: Optional[PathLike] =
 
 def _in_process(map_dir: PathLike, bag: PathLike, config: LocalizerConfig,
                 tolerance_ns: int, progress: Progress, total: int) -> EvalReport:
+    from unav_ros.evaluation.tracked import TrackedSamples
     localizer = Localizer.from_map_dir(map_dir, config)
+    tracked = TrackedSamples(map_dir)
     samples, skipped = [], 0
     for k, (frame, truth) in enumerate(bag_frames_with_truth(bag, tolerance_ns), 1):
         if truth is None:
@@ -114,11 +116,17 @@ def _in_process(map_dir: PathLike, bag: PathLike, config: LocalizerConfig,
             result = localizer.localize(frame.image)
             samples.append(sample_from_result(f'{frame.stamp_ns}', '', truth, result,
                                               frame.stamp_ns))
+            tracked.add(samples[-1], result, frame.stamp_ns * 1e-9)
         if progress:
             progress(k, total)
     name_points_by_position(samples)
-    return EvalReport(samples, 'in-process', str(map_dir), str(bag),
-                      counts={'frames': total, 'without_ground_truth': skipped})
+    for raw, track in zip(samples, tracked.samples):
+        track.point = raw.point
+    counts = {'frames': total, 'without_ground_truth': skipped}
+    report = EvalReport(samples, 'in-process', str(map_dir), str(bag), counts=counts)
+    report.tracked = EvalReport(tracked.samples, 'in-process tracked', str(map_dir), str(bag),
+                                counts=dict(counts))
+    return report
 
 
 def name_points_by_position(samples: List[Sample]) -> None:

@@ -4,7 +4,9 @@ The result of an evaluation: samples, figures, text summary, CSV/JSON/PNG files.
 Files written by :meth:`EvalReport.write` (atomically, into ``out_dir``):
 ``samples.csv`` (one row per frame), ``points.csv`` (one row per test point),
 ``report.json`` (:meth:`EvalReport.to_json`) and ``heatmap.png`` (Fig. 9 style,
-:mod:`unav_ros.evaluation.heatmap`) when the map has a floor plan.
+:mod:`unav_ros.evaluation.heatmap`) when the map has a floor plan. With tracked
+poses (:attr:`EvalReport.tracked`, the runtime tracker's ``unav/pose``) the same
+files of the tracked series go into ``out_dir/tracked/``.
 """
 
 import csv
@@ -44,6 +46,7 @@ class EvalReport:
     within_m: float = WITHIN_M
     within_deg: float = WITHIN_DEG
     files: Dict[str, str] = field(default_factory=dict)
+    tracked: Optional['EvalReport'] = None
 
     def summary(self) -> Dict[str, Any]:
         """Return the overall figures (see ``metrics.summarize``)."""
@@ -59,10 +62,13 @@ class EvalReport:
 
     def to_json(self) -> Dict[str, Any]:
         """Return everything as JSON-ready values."""
-        return {'mode': self.mode, 'map_dir': self.map_dir, 'source': self.source,
-                'counts': dict(self.counts), 'summary': self.summary(),
-                'points': self.points(), 'latency_ms': self.latency(),
-                'samples': [_sample_row(s) for s in self.samples], 'files': dict(self.files)}
+        out = {'mode': self.mode, 'map_dir': self.map_dir, 'source': self.source,
+               'counts': dict(self.counts), 'summary': self.summary(),
+               'points': self.points(), 'latency_ms': self.latency(),
+               'samples': [_sample_row(s) for s in self.samples], 'files': dict(self.files)}
+        if self.tracked is not None:
+            out['tracked_summary'] = self.tracked.summary()
+        return out
 
     def summary_lines(self) -> List[str]:
         """Return the human-readable accuracy summary (a few lines)."""
@@ -83,11 +89,25 @@ class EvalReport:
                 f'within {self.within_m:g} m: {100.0 * s["within_m"]:.0f}%; within '
                 f'{self.within_m:g} m and {self.within_deg:g} deg: '
                 f'{100.0 * s["within_m_deg"]:.0f}% (of all frames)']
+        if self.tracked is not None:
+            lines += self.tracked.tracked_lines()
         latency = self.latency()
         if latency:
             lines.append('latency (median/p90 ms): ' + ', '.join(
                 f'{name} {v["median_ms"]:.0f}/{v["p90_ms"]:.0f}' for name, v in latency.items()))
         return lines
+
+    def tracked_lines(self) -> List[str]:
+        """Return the summary of a tracked series (one or two lines)."""
+        s = self.summary()
+        head = (f'tracked poses (unav/pose): {s["localized"]}/{s["count"]} frames '
+                f'({100.0 * s["success_rate"]:.0f}%)')
+        if not s['localized']:
+            return [head]
+        loc, ang = s['location_error_m'], s['direction_error_deg']
+        return [head + f', location error median {loc["median"]:.2f} m, p90 '
+                f'{loc["p90"]:.2f} m, max {loc["max"]:.2f} m; direction error median '
+                f'{ang["median"]:.1f} deg']
 
     def samples_csv(self) -> str:
         """Return ``samples.csv``'s text."""
@@ -116,6 +136,9 @@ class EvalReport:
                 self.files['heatmap_png'] = str(png)
         atomic_write_text(out / 'samples.csv', self.samples_csv())
         atomic_write_text(out / 'points.csv', self.points_csv())
+        if self.tracked is not None:
+            self.files['tracked_dir'] = str(out / 'tracked')
+            self.tracked.write(out / 'tracked', heatmap=heatmap)
         atomic_write_text(out / 'report.json', json.dumps(self.to_json(), indent=1))
         return dict(self.files)
 

@@ -5,8 +5,9 @@ The installed ``localizer_node`` is started as a process
 (:func:`unav_ros.node_runner.start_node`) in a private ROS domain with ``map_dir``
 and every :class:`~unav_ros.localization.LocalizerConfig` field as parameters (a
 parameters file), ``max_rate`` 0. An rclpy node here plays the bag's ``image_raw``
-with its original timing (times ``rate``) and records ``unav/pose`` and
-``unav/status``. Results are matched to the bag's ground truth by the image stamp
+with its original timing (times ``rate``) and records ``unav/fix`` (the raw
+fixes, the main figures), ``unav/pose`` (the tracked poses, reported beside them)
+and ``unav/status``. Results are matched to the bag's ground truth by the image stamp
 they carry: poses exactly (header stamp), statuses (JSON ``stamp`` in seconds) to
 the nearest frame within the tolerance. Frames the node dropped while busy (it keeps
 only the latest) are counted as ``not_processed``; lower ``rate`` to process all.
@@ -76,9 +77,12 @@ class _Collector:
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('unav_eval', context=self.context)
         self.poses: List[Any] = []
+        self.tracked: List[Any] = []
         self.statuses: List[Dict[str, Any]] = []
-        self.node.create_subscription(PoseWithCovarianceStamped, 'unav/pose',
+        self.node.create_subscription(PoseWithCovarianceStamped, 'unav/fix',
                                       self.poses.append, 50)
+        self.node.create_subscription(PoseWithCovarianceStamped, 'unav/pose',
+                                      self.tracked.append, 50)
         self.node.create_subscription(String, 'unav/status', self._on_status, 50)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -148,6 +152,7 @@ def run_through_nodes(map_dir: PathLike, bag: PathLike, config: LocalizerConfig,
                              wait_for_subscribers_s=30.0)
             _drain(node, collector, stamps[-1] if stamps else None)
             poses, statuses = list(collector.poses), list(collector.statuses)
+            tracked_poses = list(collector.tracked)
         finally:
             collector.close()
     samples, unmatched = pair_results(stamps, truths, poses, statuses, tolerance_ns)
@@ -161,6 +166,11 @@ def run_through_nodes(map_dir: PathLike, bag: PathLike, config: LocalizerConfig,
     from unav_ros.evaluation.evaluate import name_points_by_position
     name_points_by_position(samples)
     report = EvalReport(samples, 'through-nodes', str(map_dir), str(bag), counts=counts)
+    tracked, _ = pair_results(stamps, truths, tracked_poses, statuses, tolerance_ns,
+                              ok_key='tracked')
+    name_points_by_position(tracked)
+    report.tracked = EvalReport(tracked, 'through-nodes tracked', str(map_dir), str(bag),
+                                counts=dict(counts))
     report.files['node_log'] = str(node.log_path)
     return report
 
@@ -198,12 +208,14 @@ def _tail(text: str, lines: int = 5) -> str:
 
 
 def pair_results(stamps: List[int], truths, poses: List[Any], statuses: List[Dict[str, Any]],
-                 tolerance_ns: int = 1_000_000):
+                 tolerance_ns: int = 1_000_000, ok_key: str = 'ok'):
     """
     Pair the node's statuses (and poses) with the played frames and their ground truth.
 
     A status names its frame by ``stamp`` (seconds); its pose, if the localization
     succeeded, has that frame's exact header stamp and gives the position and yaw.
+    ``ok_key`` is the status field that says a pose went out: 'ok' for the fixes
+    (``unav/fix``), 'tracked' for the tracked poses (``unav/pose``).
 
     :returns: (samples in frame order, number of statuses matching no frame).
     """
@@ -223,14 +235,16 @@ def pair_results(stamps: List[int], truths, poses: List[Any], statuses: List[Dic
         if status is None or truth is None:
             continue
         pose = pose_by_stamp.get(stamp)
-        ok = bool(status.get('ok')) and pose is not None
+        ok = bool(status.get(ok_key)) and pose is not None
         x_m = y_m = heading = None
         if ok:
             p, o = pose.pose.pose.position, pose.pose.pose.orientation
             x_m, y_m = float(p.x), float(p.y)
             heading = yaw_to_heading(quaternion_to_yaw(o.x, o.y, o.z, o.w))
         reason = status.get('reason', '') if not ok else ''
-        if status.get('ok') and pose is None:
+        if ok_key != 'ok' and not ok and not reason:
+            reason = 'track not believed'
+        if status.get(ok_key) and pose is None:
             reason = 'pose not received'
         timings = {k: float(v) for k, v in (status.get('timing_ms') or {}).items()}
         if status.get('latency_ms') is not None:
