@@ -5,6 +5,7 @@ from pathlib import Path
 import re
 
 from unav_ros.localization.config import LocalizerConfig
+from unav_ros.tracking import TrackerConfig
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -16,7 +17,7 @@ def _declared(node: str) -> dict:
     source = (ROOT / 'unav_ros' / 'nodes' / f'{node}.py').read_text()
     found = dict(DECLARE.findall(source))
     if node == 'localizer_node':
-        for f in fields(LocalizerConfig):
+        for f in fields(LocalizerConfig) + fields(TrackerConfig):
             default = f.default if f.default is not MISSING else f.default_factory()
             found[f.name] = repr('{}' if isinstance(default, dict) else default)
     return found

@@ -21,6 +21,11 @@ BENCHMARKS = {
     'synthetic': ('unav_ros.bench.synthetic',
                   'synthetic-building accuracy per seed under perturbations (threads, RANSAC '
                   'seed, landmark jitter, rebuild)'),
+    'focal-prior': ('unav_ros.bench.focal_prior',
+                    'learned focal length (free vs learned vs true) and prior-guided vs '
+                    'unguided localization time and accuracy on a synthetic walk'),
+    'tracking': ('unav_ros.bench.tracking',
+                 'raw fixes vs tracked poses on seeded synthetic walks, and kidnapping'),
     'voice': ('unav_ros.voice.bench', 'voice command accuracy and latency per utterance'),
 }
 

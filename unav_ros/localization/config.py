@@ -9,6 +9,8 @@ config with :meth:`LocalizerConfig.from_dict`.
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any, Dict, Mapping
 
+from unav_ros.localization.focal import check_focal_ratio
+
 RETRIEVAL_METHODS = ('exact', 'ivf')
 VERIFICATION_METHODS = ('fundamental', 'homography', 'none')
 POSITION_RULES = ('auto', 'pnp', 'weighted')
@@ -84,6 +86,24 @@ class LocalizerConfig:
     PnP inliers, ``evolution_max_disagreement_m`` agreement and no reference view within
     ``evolution_min_spacing_m`` / ``evolution_min_heading_deg`` joins the map, up to
     ``evolution_max_views`` added views.
+
+    Focal length (:mod:`unav_ros.localization.focal`): ``known_focal`` (focal length /
+    image width; 0: unknown, the default) makes PnP calibrated (P3P with the focal
+    fixed, no field-of-view fallback). With ``focal_learn_fixes`` N > 0 (0: off, the
+    default; a single camera, e.g. the backpack node, should turn it on) the localizer
+    learns it: after N confident fixes (PnP published, at least ``pnp_min_inliers``
+    inliers, focal estimated) their median becomes the known focal length; it is reset
+    after ``focal_reset_failures`` matched frames in a row without a calibrated pose
+    (0: never), or when the median of the free-focal checks run every
+    ``focal_check_every`` frames (0: none) differs by more than
+    ``focal_max_disagreement`` (a fraction).
+
+    Prior (``Localizer.localize(image, prior)``): retrieval candidates are the views
+    within ``prior_sigmas`` sigma + ``prior_margin_m`` of the predicted position and
+    within ``prior_max_yaw_deg`` + ``prior_sigmas`` sigma of its heading, ranked by
+    descriptor distance; ``prior_top_k`` of them are matched first, growing by
+    ``prior_top_k`` up to ``prior_k_max``. When they give no pose with
+    ``pnp_min_inliers`` inliers, the unguided search runs in the same call.
     """
 
     top_k: int = 10
@@ -138,17 +158,28 @@ class LocalizerConfig:
     evolution_min_spacing_m: float = 0.5
     evolution_min_heading_deg: float = 30.0
     evolution_max_views: int = 500
+    known_focal: float = 0.0
+    focal_learn_fixes: int = 0
+    focal_reset_failures: int = 5
+    focal_check_every: int = 10
+    focal_max_disagreement: float = 0.15
+    prior_top_k: int = 4
+    prior_k_max: int = 8
+    prior_sigmas: float = 3.0
+    prior_margin_m: float = 2.0
+    prior_max_yaw_deg: float = 60.0
 
     def __post_init__(self) -> None:
         """Check every option; raise ConfigError naming the first bad one."""
         for name in ('top_k', 'k_step', 'k_max', 'ivf_probe', 'pnp_min_inliers',
                      'pnp_seed_min_inliers', 'pnp_weak_min_inliers', 'pnp_ransac_runs',
-                     'min_image_side'):
+                     'min_image_side', 'prior_top_k'):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f'{name} must be >= 1, got {getattr(self, name)}')
         for name in ('min_matches', 'fallback_matches', 'ivf_lists', 'max_image_side',
                      'num_threads', 'ransac_seed', 'evolution_min_inliers', 'evolution_max_views',
-                     'triangulation_min_matches'):
+                     'triangulation_min_matches', 'focal_learn_fixes', 'focal_reset_failures',
+                     'focal_check_every'):
             if int(getattr(self, name)) < 0:
                 raise ConfigError(f'{name} must be >= 0, got {getattr(self, name)}')
         if self.k_max < self.top_k:
@@ -156,6 +187,17 @@ class LocalizerConfig:
         if self.pnp_weak_min_inliers > self.pnp_min_inliers:
             raise ConfigError(f'pnp_weak_min_inliers ({self.pnp_weak_min_inliers}) must be <= '
                               f'pnp_min_inliers ({self.pnp_min_inliers})')
+        if self.prior_k_max < self.prior_top_k:
+            raise ConfigError(f'prior_k_max ({self.prior_k_max}) must be >= prior_top_k '
+                              f'({self.prior_top_k})')
+        if self.known_focal:
+            try:
+                check_focal_ratio(self.known_focal, 'known_focal')
+            except ValueError as exc:
+                raise ConfigError(f'{exc} (0: unknown)') from None
+        for name in ('prior_sigmas', 'prior_margin_m', 'prior_max_yaw_deg'):
+            if not float(getattr(self, name)) >= 0:
+                raise ConfigError(f'{name} must be >= 0, got {getattr(self, name)}')
         if self.fallback_matches > self.min_matches:
             raise ConfigError(f'fallback_matches ({self.fallback_matches}) must be <= '
                               f'min_matches ({self.min_matches})')
@@ -166,7 +208,8 @@ class LocalizerConfig:
         for name in ('verification_px', 'pnp_max_error_px', 'pnp_max_disagreement_m',
                      'refine_radius_px', 'refine_final_radius_px', 'refine_max_distance_m',
                      'refine_max_view_angle_deg', 'refine_max_error_px',
-                     'triangulation_min_angle_deg', 'triangulation_max_error_px'):
+                     'triangulation_min_angle_deg', 'triangulation_max_error_px',
+                     'focal_max_disagreement'):
             if not float(getattr(self, name)) > 0:
                 raise ConfigError(f'{name} must be > 0, got {getattr(self, name)}')
         if not 0.0 < self.verification_confidence < 1.0:

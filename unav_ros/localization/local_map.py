@@ -165,7 +165,8 @@ def refine_pose(index: LandmarkIndex, pose: PnPResult, keypoints: np.ndarray,
     Refine a PnP pose with guided matches; return (pose, keypoint idx, landmark ids).
 
     Each pass searches the landmarks the current pose sees within its radius and
-    re-estimates the pose (focal included); a pass whose pose has fewer inliers than
+    re-estimates the pose (focal included, unless the pose's focal is known: then it
+    stays fixed); a pass whose pose has fewer inliers than
     the current one is discarded and refinement stops. Returns the input pose (and
     empty arrays) when no pass improves it.
     """
@@ -180,7 +181,9 @@ def refine_pose(index: LandmarkIndex, pose: PnPResult, keypoints: np.ndarray,
         kp, lm = guided_matches(index, ids, proj, keypoints, descriptors, radius, opts.ratio,
                                 self_dist=own)
         trial = estimate_pose(keypoints[kp], index.xyz[lm], image_size, best.focal_px,
-                              opts.max_error_px, opts.min_inliers, opts.fov_range_deg)
+                              opts.max_error_px, opts.min_inliers, opts.fov_range_deg,
+                              known_focal_px=(best.focal_px if pose.focal_source == 'known'
+                                              else None))
         LOG.debug('guided matching at %.0f px: %d landmarks seen, %d matches, %d inliers',
                   radius, len(ids), len(kp), trial.num_inliers)
         if not trial.ok or trial.num_inliers < best.num_inliers:

@@ -3,8 +3,9 @@ The Localizer facade: one query image -> floor-plan position, heading and 6-DoF 
 
 Stages (``LocalizationResult.timings_ms``): ``prepare`` (check, convert, resize),
 ``extract`` (local features), ``global`` (global descriptor), ``retrieval`` (top-K
-views, Eq. 2), ``match`` and ``verify`` (m_j, summed over K escalation), ``pnp``
-(pose with unknown focal length), ``refine`` (guided matching against the local
+views, Eq. 2; with a prior, its gate and ranking too), ``match`` and ``verify`` (m_j,
+summed over K escalation and over a prior's attempt), ``pnp`` (pose with unknown
+focal length, or calibrated with a known one), ``refine`` (guided matching against the local
 map, when on), ``evolution`` (when on) and ``total``.
 
 Published position (``position_rule='auto'``, the default): the PnP camera centre
@@ -18,6 +19,14 @@ every good one (their distance to the average was at most 3.2 m). The heading
 comes from PnP when it succeeded, else from the best candidate view corrected by
 the bearings of its matches. ``cam_to_world`` is the PnP pose, or (without one)
 the best candidate's rotation at the weighted-average centre.
+
+Known focal length (``known_focal``, focal / image width, learned by
+:class:`~unav_ros.localization.focal.FocalLearner` when ``focal_learn_fixes`` > 0): PnP
+runs calibrated. Prior (``localize(image, prior)``, :mod:`unav_ros.localization.prior`):
+the candidates are the views near the predicted pose, ranked by descriptor distance,
+fewer of them matched; without a confident pose from them the unguided search runs in
+the same call (``result.guided`` says which answered). ``prior=None`` is the unguided
+search alone.
 """
 
 import logging
@@ -34,10 +43,12 @@ from unav_ros.geometry import (
 from unav_ros.localization import evolution
 from unav_ros.localization.bearing import heading_from_bearings
 from unav_ros.localization.config import LocalizerConfig
+from unav_ros.localization.focal import check_focal_ratio, FocalLearner
 from unav_ros.localization.local_map import GuidedMatchOptions, LandmarkIndex, refine_pose
 from unav_ros.localization.location_rule import (
     escalate, FALLBACK, select_candidates, Selection, weighted_covariance, weighted_position)
 from unav_ros.localization.pnp import estimate_pose, PnPResult, pool_correspondences
+from unav_ros.localization.prior import gate_views, Prior, rank_candidates
 from unav_ros.localization.query_image import focal_from_fov, prepare_query, QueryImage
 from unav_ros.localization.query_tracks import triangulate_query_matches
 from unav_ros.localization.result import LocalizationResult
@@ -82,6 +93,15 @@ class Localizer:
                                      int(map_data.floorplan_size[1]))
                       if map_data.T is not None and map_data.meters_per_pixel
                       and map_data.floorplan_size else None)
+        self._view_pose_cache: Optional[Tuple[np.ndarray, np.ndarray]] = None
+        self._focal_check: Optional[Tuple[Optional[float], int]] = None
+        cfg = self.config
+        self.focal_learner = (FocalLearner(cfg.focal_learn_fixes, cfg.pnp_min_inliers,
+                                           cfg.focal_reset_failures, cfg.focal_check_every,
+                                           cfg.focal_max_disagreement)
+                              if cfg.focal_learn_fixes else None)
+        self._known_focal: Optional[float] = None
+        self.known_focal = cfg.known_focal or None
         LOG.info('localizer ready: %d views, %d landmarks, models %s/%s/%s',
                  len(map_data.views), len(map_data.landmarks_xyz), self.extractor.name,
                  self.matcher.name, self.global_model.name)
@@ -137,12 +157,36 @@ class Localizer:
 
     # --- localization ----------------------------------------------------------------------
 
-    def localize(self, image: Union[np.ndarray, PathLike]) -> LocalizationResult:
-        """Localize one image (array or file path); never raises, failures carry a reason."""
+    @property
+    def known_focal(self) -> Optional[float]:
+        """Return the known focal length / image width (calibrated PnP), or None (free)."""
+        return self._known_focal
+
+    @known_focal.setter
+    def known_focal(self, focal_ratio: Optional[float]) -> None:
+        """
+        Set the known focal length / image width (None: unknown, PnP estimates it).
+
+        The focal learner, when there is one, takes it as known (and may reset it).
+        :raises ValueError: an implausible value (field of view outside 10-170 deg).
+        """
+        ratio = None if focal_ratio is None else check_focal_ratio(focal_ratio, 'known_focal')
+        self._known_focal = ratio
+        if self.focal_learner is not None:
+            self.focal_learner.set_known(ratio)
+
+    def localize(self, image: Union[np.ndarray, PathLike],
+                 prior: Optional[Prior] = None) -> LocalizationResult:
+        """
+        Localize one image (array or file path); never raises, failures carry a reason.
+
+        :param prior: where a tracker expects the camera (see :mod:`.prior`); None: the
+            unguided search, exactly as without one.
+        """
         timings: Dict[str, float] = {}
         start = time.perf_counter()
         try:
-            result = self._localize(image, timings)
+            result = self._localize(image, timings, prior)
         except ModelError as exc:
             result = LocalizationResult.failure(f'model error: {exc}')
         except Exception as exc:  # the facade must not raise: log and report
@@ -150,9 +194,13 @@ class Localizer:
             result = LocalizationResult.failure(f'internal error: {type(exc).__name__}: {exc}')
         timings['total'] = (time.perf_counter() - start) * 1000.0
         result.timings_ms = timings
+        if self.focal_learner is not None:
+            result.focal_event = self.focal_learner.update(result)
+            self._known_focal = self.focal_learner.focal_ratio
         return result
 
-    def _localize(self, image, timings: Dict[str, float]) -> LocalizationResult:
+    def _localize(self, image, timings: Dict[str, float],
+                  prior: Optional[Prior] = None) -> LocalizationResult:
         cfg = self.config
         with _timer(timings, 'prepare'):
             query, reason = prepare_query(image, self.max_side, cfg.min_image_side,
@@ -167,8 +215,71 @@ class Localizer:
                 f'not enough image features ({len(feats)} keypoints)')
         with _timer(timings, 'global'):
             gdesc = self.global_model.describe(query.image, feats)
+        check = (self._known_focal is not None and self.focal_learner is not None
+                 and self.focal_learner.check_due())
+        guided = ''
+        result = state = None
+        if prior is not None:
+            result, state, guided = self._guided_search(query, feats, gdesc, prior, timings,
+                                                        check)
+        if result is None:
+            with _timer(timings, 'retrieval'):
+                rows, _ = self.index.search(gdesc, cfg.k_max)
+            result, state = self._search(query, feats, rows, cfg.top_k, cfg.k_step, cfg.k_max,
+                                         timings, check)
+        result.guided = guided
+        result.image_size = tuple(int(v) for v in query.original_size)
+        if cfg.evolution and state is not None:
+            pnp, q_idx, lm_ids, refs = state
+            with _timer(timings, 'evolution'):
+                result.added_view = self._evolve(result, pnp, feats, gdesc, q_idx, lm_ids, refs)
+        return result
+
+    def _guided_search(self, query: QueryImage, feats: Features, gdesc: np.ndarray,
+                       prior: Prior, timings: Dict[str, float], check: bool):
+        """
+        Search the prior's candidates; return (result, state, guided).
+
+        ``result`` is None when the unguided search must answer (``guided`` says why):
+        no floor plan, no view near the prior, or no pose with ``pnp_min_inliers``
+        inliers from the prior's candidates.
+        """
+        cfg = self.config
+        if self.frame is None:
+            return None, None, 'fallback: the map has no floor plan'
         with _timer(timings, 'retrieval'):
-            rows, _ = self.index.search(gdesc, cfg.k_max)
+            xy_m, yaws = self._view_poses()
+            gated = gate_views(prior, xy_m, yaws, cfg.prior_sigmas, cfg.prior_margin_m,
+                               cfg.prior_max_yaw_deg)
+            rows = rank_candidates(gated, self.index.distances(gdesc, gated), cfg.prior_k_max)
+        if not len(rows):
+            return None, None, 'fallback: no view near the prior'
+        result, state = self._search(query, feats, rows, cfg.prior_top_k, cfg.prior_top_k,
+                                     cfg.prior_k_max, timings, check)
+        if (result.ok and result.position_source == 'pnp'
+                and result.num_inliers >= cfg.pnp_min_inliers):
+            return result, state, 'guided'
+        why = result.reason or result.pnp_reason or 'no confident pose'
+        return None, None, f'fallback: {why} (prior candidates)'
+
+    def _view_poses(self) -> Tuple[np.ndarray, np.ndarray]:
+        """Return the views' floor positions (N, 2, map metres) and yaws (N,), cached."""
+        views = self.map.views
+        if self._view_pose_cache is None or len(self._view_pose_cache[0]) != len(views):
+            xy = self.frame.px_to_m(np.asarray(views.positions_px, np.float64).reshape(-1, 2))
+            yaws = np.array([heading_to_yaw(float(h)) for h in views.headings_deg])
+            self._view_pose_cache = (xy, yaws)
+        return self._view_pose_cache
+
+    def _search(self, query: QueryImage, feats: Features, rows: np.ndarray, top_k: int,
+                k_step: int, k_max: int, timings: Dict[str, float], check: bool = False):
+        """
+        Match ranked candidates ``rows`` (growing K), estimate the pose and compose.
+
+        Return (result, state): ``state`` is (pnp, query keypoint idx, landmark ids,
+        [(matches, row)] of the accepted candidates) for map evolution, None on failure.
+        """
+        cfg = self.config
         matched: List[np.ndarray] = []
 
         def count(first: int, end: int) -> List[int]:
@@ -176,7 +287,7 @@ class Localizer:
             matched.extend(batch)
             return [len(m) for m in batch]
 
-        selection = escalate(count, len(rows), cfg.top_k, cfg.k_step, cfg.k_max,
+        selection = escalate(count, len(rows), top_k, k_step, k_max,
                              cfg.min_matches, cfg.fallback_matches)
         names = self.map.views.names
         if not selection.ok:
@@ -184,18 +295,20 @@ class Localizer:
             best = max((m for _, m in candidates), default=0)
             reason = ('no similar place in the map' if best < NO_SIMILAR_PLACE_MATCHES
                       else f'not enough matches (best {best}, need > {cfg.fallback_matches})')
-            return LocalizationResult.failure(reason, candidates=candidates, k_used=selection.k)
+            return LocalizationResult.failure(reason, candidates=candidates,
+                                              k_used=selection.k), None
         weak = None  # the pose with most inliers below pnp_min_inliers, kept as a last resort
+        self._focal_check = None
         while True:
             with _timer(timings, 'pnp'):
-                pnp, q_idx, lm_ids = self._pose(query, feats, selection, matched, rows)
+                pnp, q_idx, lm_ids = self._pose(query, feats, selection, matched, rows, check)
             if cfg.refine_local_map and pnp.ok:
                 with _timer(timings, 'refine'):
                     pnp, q_idx, lm_ids = self._refine(query, feats, pnp, q_idx, lm_ids)
             strong = pnp.ok and pnp.num_inliers >= cfg.pnp_min_inliers
             if pnp.ok and not strong and (weak is None or pnp.num_inliers > weak[0].num_inliers):
                 weak = (pnp, q_idx, lm_ids, selection)
-            end = min(len(matched) + cfg.k_step, cfg.k_max, len(rows))
+            end = min(len(matched) + k_step, k_max, len(rows))
             if strong or not cfg.pnp_escalation or end <= len(matched):
                 break
             # no pose: match the next k_step candidates too and apply the rule again
@@ -206,11 +319,13 @@ class Localizer:
             pnp, q_idx, lm_ids, selection = weak
         candidates = [(names[int(r)], len(m)) for r, m in zip(rows, matched)]
         result = self._compose(query, feats, selection, rows, matched, candidates, pnp, q_idx)
-        if cfg.evolution and pnp.ok:
-            with _timer(timings, 'evolution'):
-                refs = [(matched[j], int(rows[j])) for j in selection.accepted]
-                result.added_view = self._evolve(result, pnp, feats, gdesc, q_idx, lm_ids, refs)
-        return result
+        if self._focal_check is not None:
+            result.focal_checked = True
+            result.focal_check_px, result.focal_check_inliers = self._focal_check
+        state = None
+        if pnp.ok:
+            state = (pnp, q_idx, lm_ids, [(matched[j], int(rows[j])) for j in selection.accepted])
+        return result, state
 
     def _match(self, feats: Features, rows: np.ndarray,
                timings: Dict[str, float]) -> List[np.ndarray]:
@@ -235,8 +350,15 @@ class Localizer:
         return Features(vf.keypoints, vf.descriptors, vf.scores, (int(w), int(h)))
 
     def _pose(self, query: QueryImage, feats: Features, selection: Selection,
-              matched: List[np.ndarray], rows: np.ndarray) -> Tuple[PnPResult, np.ndarray,
-                                                                    np.ndarray]:
+              matched: List[np.ndarray], rows: np.ndarray,
+              check: bool = False) -> Tuple[PnPResult, np.ndarray, np.ndarray]:
+        """
+        Estimate the pose from the pooled correspondences of the candidates.
+
+        Calibrated (focal fixed) when the focal length is known; with ``check`` the
+        focal length is also estimated freely on the same points, into ``_focal_check``
+        as (focal at the input resolution or None, inliers).
+        """
         cfg = self.config
         pool = (selection.accepted if cfg.pnp_candidates == 'accepted'
                 else [j for j, m in enumerate(matched) if len(m) > cfg.fallback_matches]
@@ -258,10 +380,16 @@ class Localizer:
         w, _ = query.size
         min_inliers = (min(cfg.pnp_seed_min_inliers, cfg.pnp_weak_min_inliers)
                        if cfg.refine_local_map else cfg.pnp_weak_min_inliers)
-        pnp = estimate_pose(feats.keypoints[q_idx], xyz, query.size,
-                            focal_from_fov(w, cfg.initial_fov_deg), cfg.pnp_max_error_px,
-                            min_inliers, (cfg.min_fov_deg, cfg.max_fov_deg), cfg.ransac_seed,
-                            cfg.pnp_ransac_runs)
+        args = (feats.keypoints[q_idx], xyz, query.size, focal_from_fov(w, cfg.initial_fov_deg),
+                cfg.pnp_max_error_px, min_inliers, (cfg.min_fov_deg, cfg.max_fov_deg),
+                cfg.ransac_seed, cfg.pnp_ransac_runs)
+        known = None if self._known_focal is None else self._known_focal * w
+        pnp = estimate_pose(*args, known_focal_px=known)
+        if check and known is not None:
+            free = estimate_pose(*args)
+            self._focal_check = ((free.focal_px / query.scale
+                                  if free.ok and free.focal_source == 'estimated' else None),
+                                 free.num_inliers if free.ok else 0)
         return pnp, q_idx, lm_ids
 
     def _refine(self, query: QueryImage, feats: Features, pnp: PnPResult, q_idx: np.ndarray,
@@ -309,6 +437,7 @@ class Localizer:
         if pnp.ok:
             result.cam_to_world = pnp.cam_to_world
             result.focal_px = pnp.focal_px / query.scale
+            result.focal_source = pnp.focal_source
         else:
             result.cam_to_world = np.concatenate(
                 [views.cam_to_world[best_row, :, :3], weighted_c[:, None]], axis=1)
@@ -433,6 +562,7 @@ class Localizer:
                                      self.config.ivf_lists, self.config.ivf_probe)
         self.map = data
         self._landmarks = None
+        self._view_pose_cache = None
 
 
 def _confidence(pnp: PnPResult, use_pnp: bool, disagreement: float, max_disagreement: float,

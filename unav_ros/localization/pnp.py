@@ -1,10 +1,12 @@
 """
-Absolute pose of a query with unknown focal length from pooled 2D-3D matches.
+Absolute pose of a query with unknown (or known) focal length from pooled 2D-3D matches.
 
 pycolmap's LO-RANSAC + refinement (``estimate_and_refine_absolute_pose`` with
 ``estimate_focal_length`` and ``refine_focal_length``) on a SIMPLE_PINHOLE camera
 whose principal point is the image centre. Keypoints are in OpenCV pixel
 coordinates (pixel (u, v)'s centre at (u, v)); COLMAP's centres are at +0.5.
+With a known focal length (``known_focal_px``) the pose is calibrated: pycolmap's
+P3P LO-RANSAC with the focal fixed, no focal estimate and no field-of-view fallback.
 """
 
 from dataclasses import dataclass
@@ -27,7 +29,10 @@ class PnPResult:
     ``cam_to_world`` is the 3x4 ``[R | c]`` of the OpenCV camera in the 3D map frame;
     ``focal_px`` is at the resolution of the points given; ``centre_covariance`` is the
     3x3 covariance of ``c`` (map units squared) or None; ``inliers`` is a mask over the
-    correspondences; ``reason`` says why ``ok`` is False.
+    correspondences; ``reason`` says why ``ok`` is False. ``focal_source`` says where
+    the focal length came from: 'estimated' (free, by PnP), 'fallback' (the free one
+    gave an implausible field of view and the initial guess was used) or 'known'
+    (calibrated PnP with a given focal length).
     """
 
     ok: bool
@@ -37,6 +42,7 @@ class PnPResult:
     num_inliers: int = 0
     inliers: Optional[np.ndarray] = None
     centre_covariance: Optional[np.ndarray] = None
+    focal_source: str = ''
 
 
 def pool_correspondences(matches: Sequence[np.ndarray],
@@ -65,9 +71,13 @@ def estimate_pose(points2d: np.ndarray, points3d: np.ndarray, image_size: Tuple[
                   initial_focal_px: float, max_error_px: float = 8.0,
                   min_inliers: int = 30,
                   fov_range_deg: Tuple[float, float] = FOV_RANGE_DEG,
-                  ransac_seed: int = 0, runs: int = 1) -> PnPResult:
+                  ransac_seed: int = 0, runs: int = 1,
+                  known_focal_px: Optional[float] = None) -> PnPResult:
     """
     Estimate the camera pose and focal length; never raises on degenerate input.
+
+    With ``known_focal_px`` the focal length is fixed at that value (calibrated P3P;
+    ``initial_focal_px`` and ``fov_range_deg`` are then unused).
 
     When the estimated focal length gives a horizontal field of view outside
     ``fov_range_deg``, the pose is estimated again with the focal length fixed at
@@ -94,15 +104,21 @@ def estimate_pose(points2d: np.ndarray, points3d: np.ndarray, image_size: Tuple[
     runs = max(1, int(runs))
     result = None
     for k in range(runs):
-        trial = _pose_with_fov_check(p2, p3, image_size, initial_focal_px, max_error_px,
-                                     fov_range_deg, int(ransac_seed) * runs + k)
+        seed = int(ransac_seed) * runs + k
+        if known_focal_px is not None:
+            trial = _absolute_pose(p2, p3, image_size, float(known_focal_px), max_error_px,
+                                   False, seed)
+            trial.focal_source = 'known' if trial.ok else ''
+        else:
+            trial = _pose_with_fov_check(p2, p3, image_size, initial_focal_px, max_error_px,
+                                         fov_range_deg, seed)
         if result is None or (trial.ok and (not result.ok
                                             or trial.num_inliers > result.num_inliers)):
             result = trial
     if result.ok and result.num_inliers < min_inliers:
         return PnPResult(False, f'camera pose has too few inliers ({result.num_inliers} < '
                          f'{min_inliers})', num_inliers=result.num_inliers,
-                         focal_px=result.focal_px)
+                         focal_px=result.focal_px, focal_source=result.focal_source)
     return result
 
 
@@ -112,6 +128,7 @@ def _pose_with_fov_check(p2: np.ndarray, p3: np.ndarray, image_size: Tuple[int, 
     """One LO-RANSAC run with the focal free; again with it fixed when its FOV is implausible."""
     w, _ = image_size
     result = _absolute_pose(p2, p3, image_size, initial_focal_px, max_error_px, True, seed)
+    result.focal_source = 'estimated' if result.ok else ''
     if result.ok:
         fov = np.degrees(2.0 * np.arctan(w / (2.0 * result.focal_px)))
         if not fov_range_deg[0] <= fov <= fov_range_deg[1]:
@@ -119,6 +136,7 @@ def _pose_with_fov_check(p2: np.ndarray, p3: np.ndarray, image_size: Tuple[int, 
                       result.focal_px, fov, fov_range_deg, initial_focal_px)
             result = _absolute_pose(p2, p3, image_size, initial_focal_px, max_error_px, False,
                                     seed)
+            result.focal_source = 'fallback' if result.ok else ''
     return result
 
 

@@ -22,6 +22,16 @@ class LocalizationResult:
     image's resolution. ``candidates`` lists (view name, m_j) in retrieval order.
     ``covariance_xy`` (2x2, m^2, map frame) and ``confidence`` (0..1) rate the answer.
     ``timings_ms`` has one entry per stage and ``total``.
+
+    Focal length: ``image_size`` is the input image's (width, height); ``focal_source``
+    'estimated', 'fallback' (the initial guess after an implausible estimate) or 'known'
+    (calibrated PnP with the localizer's known focal length); ``focal_checked`` says a
+    free-focal check ran beside the calibrated PnP, ``focal_check_px`` /
+    ``focal_check_inliers`` its focal length (input resolution) and inliers;
+    ``focal_event`` is 'learned' or 'reset' when this result changed the localizer's
+    known focal length. Prior: ``guided`` is '' (no prior given), 'guided' (the
+    answer came from the prior's candidates) or 'fallback: <why>' (the prior was given
+    but the unguided search answered); ``prior_used`` is ``guided == 'guided'``.
     """
 
     ok: bool
@@ -49,6 +59,18 @@ class LocalizationResult:
     confidence: float = 0.0
     added_view: Optional[str] = None
     timings_ms: Dict[str, float] = field(default_factory=dict)
+    image_size: Optional[Tuple[int, int]] = None
+    focal_source: str = ''
+    focal_checked: bool = False
+    focal_check_px: Optional[float] = None
+    focal_check_inliers: int = 0
+    focal_event: str = ''
+    guided: str = ''
+
+    @property
+    def prior_used(self) -> bool:
+        """Tell whether the answer came from the prior-guided candidates."""
+        return self.guided == 'guided'
 
     @classmethod
     def failure(cls, reason: str, **kwargs: Any) -> 'LocalizationResult':
@@ -73,6 +95,8 @@ class LocalizationResult:
                 [_num(v) for v in row] for row in np.asarray(self.covariance_xy)],
             'confidence': _num(self.confidence), 'added_view': self.added_view,
             'timing_ms': {k: round(float(v), 2) for k, v in self.timings_ms.items()},
+            'focal_source': self.focal_source, 'focal_event': self.focal_event,
+            'guided': self.guided, 'prior_used': self.prior_used,
         }
         return out
 

@@ -74,6 +74,13 @@ class GlobalIndex:
         if self.centroids is not None:
             self._assign(np.arange(start, len(self.descriptors)))
 
+    def distances(self, query: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Return the squared distances of the query to the views ``rows`` (exact)."""
+        q = np.asarray(query, np.float32).reshape(-1)
+        rows = np.asarray(rows, np.int64)
+        dist = self._sq_norms[rows] - 2.0 * (self.descriptors[rows] @ q) + float(q @ q)
+        return np.maximum(dist, 0.0).astype(np.float32)
+
     def search(self, query: np.ndarray, k: int) -> Tuple[np.ndarray, np.ndarray]:
         """Return (rows, squared distances) of the k nearest views, nearest first."""
         q = np.asarray(query, np.float32).reshape(-1)
