@@ -45,6 +45,9 @@ localizer_node:
     confirm_fixes: 2             # agreeing fixes before a new track is published
     relocalize_fixes: 3          # agreeing outliers in a row that move the track (a jump)
     lost_after_s: 6.0            # no accepted fix this long: the track is dropped
+    prior_guided: true           # localize near the tracked pose first (fewer candidates)
+    focal_learn_fixes: 10        # learn the camera's focal length from 10 confident fixes
+    focal_store: ''              # '' = $ROS_HOME/unav_ros/focal_lengths.json (per frame_id)
 
 planner_node:
   ros__parameters:

@@ -25,9 +25,9 @@ def fix(focal_px, inliers=200, pnp=True, source='estimated', width=W):
     return FocalObservation(focal_px, width, inliers, pnp, source)
 
 
-def calibrated(ok=True, matched=True, **check):
+def calibrated(ok=True, matched=True, inliers=200, **check):
     """Return an observation of a frame localized with the known focal length."""
-    return FocalObservation(TRUE_F if ok else None, W, 200 if ok else 0, ok,
+    return FocalObservation(TRUE_F if ok else None, W, inliers if ok else 0, ok,
                             'known' if ok else '', matched, **check)
 
 
@@ -88,8 +88,16 @@ def test_periodic_free_checks_reset_only_when_they_disagree():
     wrong = FocalLearner(fixes=5, check_every=1, max_disagreement=0.1,
                          focal_ratio=TRUE_F / W)
     events = [wrong.add(calibrated(checked=True, check_focal_px=TRUE_F * 1.3,
-                                   check_inliers=150)) for _ in range(3)]
+                                   check_inliers=150, inliers=100)) for _ in range(3)]
     assert events == ['', '', 'reset'] and not wrong.known
+    # a free focal 30 % off that explains no more inliers than the known one (the
+    # dolly-zoom ambiguity) is not evidence against it
+    ambiguous = FocalLearner(fixes=5, check_every=1, max_disagreement=0.1,
+                             focal_ratio=TRUE_F / W)
+    for _ in range(6):
+        assert ambiguous.add(calibrated(checked=True, check_focal_px=TRUE_F * 1.3,
+                                        check_inliers=150, inliers=140)) == ''
+    assert ambiguous.known
     # a check that found no pose, or too few inliers, is not evidence
     weak = FocalLearner(fixes=5, check_every=1, focal_ratio=TRUE_F / W)
     for _ in range(6):

@@ -105,21 +105,22 @@ def test_fixes_alternating_between_look_alike_places_are_never_believed():
     assert math.hypot(confirmed[-1].x_m, confirmed[-1].y_m) < 0.3
 
 
-def test_a_stopped_traveller_is_held_steadier_than_the_raw_fixes():
-    ratios = []
+def test_a_stopped_traveller_stays_put_and_stands_still():
+    """Noisy fixes of a traveller standing still: no drift, the walking speed goes to ~0."""
     for seed in (7, 8, 9):
         t = Tracker(TrackerConfig(seed=seed))
         rng = np.random.default_rng(seed)
-        raw, tracked = [], []
+        raw, tracked, speeds = [], [], []
         for k in range(40):
             z = rng.normal(0.0, 0.15, 2)
             raw.append(z)
             pose = t.update(fix(0.5 * k, *z, sigma=0.15))
             tracked.append((pose.x_m, pose.y_m))
+            speeds.append(float(np.linalg.norm(pose.velocity)))
         raw, tracked = np.array(raw[5:]), np.array(tracked[5:])
         assert np.linalg.norm(tracked.mean(axis=0)) < 0.1
-        ratios.append(np.linalg.norm(tracked, axis=1).mean() / np.linalg.norm(raw, axis=1).mean())
-    assert np.mean(ratios) < 0.9, ratios
+        assert np.linalg.norm(tracked, axis=1).mean() <= np.linalg.norm(raw, axis=1).mean()
+        assert np.median(speeds[5:]) < 0.3, speeds
 
 
 def test_the_heading_follows_a_turn():

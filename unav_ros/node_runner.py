@@ -88,6 +88,9 @@ class NodeProcess:
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         self._log = open(self.log_path, 'ab')
         self._log_start = self._log.tell()  # output() shows this run only, not earlier ones
+        # each process its own ROS_HOME under its log folder (learned focal lengths
+        # persist there): runs never read or change the user's ~/.ros
+        env = {'ROS_HOME': str(Path(log_dir).resolve() / 'ros_home'), **(env or {})}
         self.process = subprocess.Popen(self.command, env=ros_env(domain_id, env),
                                         stdout=self._log, stderr=subprocess.STDOUT,
                                         stdin=subprocess.DEVNULL, start_new_session=True)

@@ -17,6 +17,13 @@ when the truth moved less than that) for the raw fixes and the tracked poses. Th
 kidnapping test splices the first half of one walk onto the second half of a walk
 at least 15 m away (same building) and reports how long the track takes to be
 within 1 m of the truth again.
+
+Localizer variants (``--variants``), each on the same walks: ``free`` (the focal
+length estimated per frame), ``focal`` (learned once, ``focal_learn_fixes`` 10,
+kept across the walks of a building as the node keeps it for its camera) and
+``focal+prior`` (as ``focal``, and each frame localized with the live tracker's
+prediction as prior, as ``localizer_node`` does). The localization time per frame
+(median, p90) is printed per variant: guided against unguided on the same frames.
 """
 
 import argparse
@@ -36,6 +43,8 @@ MIN_WALK_M = 10.0
 KIDNAP_M = 15.0
 JUMP_M = 1.5
 SHARES = ((0.25, 2.0), (0.5, 5.0), (1.0, 10.0))
+VARIANTS = ('free', 'focal', 'focal+prior')
+FOCAL_LEARN_FIXES = 10
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,6 +59,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--cache', type=Path, default=DEFAULT_CACHE,
                         help=f'buildings, maps and fixes (default {DEFAULT_CACHE})')
     parser.add_argument('--json', type=Path, default=None, help='write the figures here')
+    parser.add_argument('--variants', nargs='+', default=list(VARIANTS), choices=VARIANTS,
+                        help='localizer variants to compare (default: all)')
 
 
 # --- walks and fixes ---------------------------------------------------------------------
@@ -73,10 +84,17 @@ def draw_walks(layout, seed: int, n: int) -> List[List[str]]:
     return walks
 
 
-def localize_walk(site, localizer, node_path: List[str], seed: int,
-                  rate: float) -> List[Dict[str, Any]]:
-    """Render the walk at ``rate`` Hz and localize every frame; one record per frame."""
+def localize_walk(site, localizer, node_path: List[str], seed: int, rate: float,
+                  tracker=None) -> List[Dict[str, Any]]:
+    """
+    Render the walk at ``rate`` Hz and localize every frame; one record per frame.
+
+    With a ``tracker`` each frame is localized with its prediction as prior and the
+    fix is fed back, as in ``localizer_node``.
+    """
+    from unav_ros.tracking import fix_from_result
     from unav_ros.geometry import heading_to_yaw
+    from unav_ros.localization.prior import Prior
     from unav_ros.sim import render
     from unav_ros.sim.generate import WALK_FOV_DEG, WALK_HEIGHT_M, WALK_SIZE, WALK_SPEED_M_S
     from unav_ros.sim.trajectories import walk_poses
@@ -86,40 +104,66 @@ def localize_walk(site, localizer, node_path: List[str], seed: int,
     for p in poses:
         image = render.render_perspective_m(site.world, (p.x_m, p.y_m), p.height_m,
                                             p.heading_deg, WALK_FOV_DEG, *WALK_SIZE)
-        result = localizer.localize(image)
+        prior = None
+        if tracker is not None:
+            pred = tracker.predict(p.stamp_s)
+            if pred is not None and pred.believed:
+                prior = Prior(pred.x_m, pred.y_m, pred.yaw, max(pred.sigma_m, 0.1),
+                              max(pred.sigma_yaw, math.radians(5.0)))
+        result = localizer.localize(image, prior=prior)
         rec = {'t': p.stamp_s, 'gt': [p.x_m, p.y_m, heading_to_yaw(p.heading_deg)],
                'ok': bool(result.ok and result.x_m is not None),
-               'ms': round(result.timings_ms.get('total', 0.0), 1)}
+               'ms': round(result.timings_ms.get('total', 0.0), 1),
+               'guided': result.guided, 'focal_source': result.focal_source}
         if rec['ok']:
             rec.update(fix=[result.x_m, result.y_m, result.yaw],
                        cov=np.asarray(result.covariance_xy).tolist(),
                        source=result.position_source)
+        if tracker is not None:
+            fix = fix_from_result(result, p.stamp_s)
+            if fix is not None:
+                tracker.update(fix)
         records.append(rec)
     return records
 
 
-def cached_walks(args, seed: int, count: int) -> List[List[Dict[str, Any]]]:
+def cached_walks(args, seed: int, count: int,
+                 variant: str = 'free') -> List[List[Dict[str, Any]]]:
     """Return the fix records of ``count`` walks of building ``seed`` (cached)."""
+    from unav_ros.localization import LocalizerConfig
     from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map
     from unav_ros.sim import cached_site, load_site
     site_dir = cached_site(args.cache / 'sim', seed=seed, size=args.size)
     map_dir = cached_map(site_dir, args.cache / 'maps', **ACCURACY_MAP_OPTIONS)
     site = load_site(site_dir)
     paths = draw_walks(site.layout, seed, count)
+    tag = '' if variant == 'free' else '-' + variant.replace('+', '_')
     out, localizer = [], None
     for k, path in enumerate(paths):
-        key = f'{Path(map_dir).name}-walk{k}-r{args.rate:g}-{"_".join(path)}'
+        key = f'{Path(map_dir).name}-walk{k}-r{args.rate:g}{tag}-{"_".join(path)}'
         file = args.cache / 'tracking' / (key[:60] + f'-{_digest(key)}.json')
         if file.exists():
             out.append(json.loads(file.read_text())['records'])
             continue
         if localizer is None:
             from unav_ros.localization import Localizer
-            localizer = Localizer.from_map_dir(map_dir)
+            learn = FOCAL_LEARN_FIXES if 'focal' in variant else 0
+            localizer = Localizer.from_map_dir(map_dir,
+                                               LocalizerConfig(focal_learn_fixes=learn))
+            for earlier in out:   # the walks cached before: the focal they learned
+                for rec in earlier:
+                    if rec.get('focal_ratio'):
+                        localizer.known_focal = rec['focal_ratio']
+        tracker = None
+        if 'prior' in variant:
+            from unav_ros.tracking import Tracker
+            tracker = Tracker(None, map_walls(args, seed))
         started = time.monotonic()
-        records = localize_walk(site, localizer, path, seed * 100 + k, args.rate)
-        print(f'[tracking] seed {seed} walk {k}: {len(records)} frames localized in '
-              f'{time.monotonic() - started:.0f} s', flush=True)
+        records = localize_walk(site, localizer, path, seed * 100 + k, args.rate, tracker)
+        if localizer.known_focal:
+            records[-1]['focal_ratio'] = localizer.known_focal
+        print(f'[tracking] {variant}: seed {seed} walk {k}: {len(records)} frames localized '
+              f'in {time.monotonic() - started:.0f} s', flush=True)
         file.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(file, json.dumps({'key': key, 'records': records}).encode())
         out.append(records)
@@ -146,8 +190,7 @@ def map_walls(args, seed: int):
 
 def track_records(records: List[Dict[str, Any]], walls, config=None) -> List[Optional[list]]:
     """Run the tracker over one walk's records; per record the believed [x, y, yaw] or None."""
-    from unav_ros.tracking import Fix, Tracker
-    yaw_sigma = {'pnp': math.radians(3.0), 'weighted': math.radians(10.0)}
+    from unav_ros.tracking import make_fix, Tracker
     tracker = Tracker(config, walls)
     out: List[Optional[list]] = []
     for rec in records:
@@ -155,9 +198,7 @@ def track_records(records: List[Dict[str, Any]], walls, config=None) -> List[Opt
             tracker.predict(rec['t'])
             out.append(None)
             continue
-        x, y, yaw = rec['fix']
-        pose = tracker.update(Fix(rec['t'], x, y, yaw, np.asarray(rec['cov']),
-                                  yaw_sigma.get(rec.get('source'), yaw_sigma['weighted'])))
+        pose = tracker.update(make_fix(rec['t'], *rec['fix'], rec['cov'], rec.get('source')))
         out.append([pose.x_m, pose.y_m, pose.yaw] if pose.believed else None)
     return out
 
@@ -226,16 +267,28 @@ def kidnap(walks: List[List[Dict[str, Any]]], walls, config=None) -> List[Dict[s
 
 
 def run(args: argparse.Namespace) -> int:
-    """Localize (or reuse) the walks, track them, print the figures."""
+    """Localize (or reuse) the walks, track them, print the figures per variant."""
     seeds = list(args.seeds)
     per_seed = [args.walks // len(seeds) + (1 if k < args.walks % len(seeds) else 0)
                 for k in range(len(seeds))]
-    raw_parts, track_parts, kidnaps, times = [], [], [], []
-    per_walk = []
+    figures = {}
+    for variant in args.variants:
+        figures[variant] = run_variant(args, variant, seeds, per_seed)
+        print(f'\n=== {variant} ===')
+        _print(figures[variant])
+    if args.json:
+        atomic_write_bytes(args.json, json.dumps(figures, indent=1).encode())
+    return 0
+
+
+def run_variant(args, variant: str, seeds: List[int], per_seed: List[int]) -> Dict[str, Any]:
+    """Return the figures of one localizer variant."""
+    raw_parts, track_parts, kidnaps, times, per_walk, ms = [], [], [], [], [], []
+    guided = 0
     for seed, count in zip(seeds, per_seed):
         if count <= 0:
             continue
-        walks = cached_walks(args, seed, count)
+        walks = cached_walks(args, seed, count, variant)
         walls = map_walls(args, seed)
         for k, records in enumerate(walks):
             started = time.perf_counter()
@@ -246,14 +299,15 @@ def run(args: argparse.Namespace) -> int:
             track_parts.append(score(records, est))
             per_walk.append({'seed': seed, 'walk': k, 'raw': summarize([raw_parts[-1]]),
                              'tracked': summarize([track_parts[-1]])})
+            ms.extend(r['ms'] for r in records)
+            guided += sum(r.get('guided') == 'guided' for r in records)
         kidnaps.extend(dict(k, seed=seed) for k in kidnap(walks, walls))
-    figures = {'raw': summarize(raw_parts), 'tracked': summarize(track_parts),
-               'per_walk': per_walk, 'kidnap': kidnaps,
-               'tracker_ms_per_frame': round(float(np.median(times)), 2) if times else None}
-    _print(figures)
-    if args.json:
-        atomic_write_bytes(args.json, json.dumps(figures, indent=1).encode())
-    return 0
+    return {'raw': summarize(raw_parts), 'tracked': summarize(track_parts),
+            'per_walk': per_walk, 'kidnap': kidnaps,
+            'localize_ms': {'median': round(float(np.median(ms)), 1),
+                            'p90': round(float(np.percentile(ms, 90)), 1)} if ms else None,
+            'guided_frames': guided,
+            'tracker_ms_per_frame': round(float(np.median(times)), 2) if times else None}
 
 
 def _print(figures: Dict[str, Any]) -> None:
@@ -272,4 +326,6 @@ def _print(figures: Dict[str, Any]) -> None:
         print(f'| {name} | ' + ' | '.join(str(row.get(c, '')) for c in cols) + ' |')
     times = [k['relocalized_s'] for k in figures['kidnap']]
     print(f'\nkidnapping ({len(times)} splices): re-localized after (s) {times}')
-    print(f"tracker: {figures['tracker_ms_per_frame']} ms per frame (median)")
+    print(f"tracker: {figures['tracker_ms_per_frame']} ms per frame (median); localization "
+          f"{figures['localize_ms']} ms per frame; {figures['guided_frames']} frames "
+          f"answered by the prior's candidates")

@@ -9,30 +9,14 @@ through the nodes, the node's own ``unav/pose`` is paired instead
 tracked series only when the tracker believed its pose.
 """
 
-import math
 from pathlib import Path
 from typing import List, Optional, Union
-
-import numpy as np
 
 from unav_ros.evaluation.metrics import Sample
 from unav_ros.geometry import yaw_to_heading
 from unav_ros.localization import LocalizationResult
 from unav_ros.mapfile import load_map
-from unav_ros.tracking import Fix, Tracker, TrackerConfig, walls_of_map
-
-# The localizer node's yaw standard deviations (PnP, weighted average), radians.
-YAW_SIGMA = {'pnp': math.radians(3.0), 'weighted': math.radians(10.0)}
-
-
-def fix_of(result: LocalizationResult, stamp_s: float) -> Optional[Fix]:
-    """Return the tracker's fix of a localization result (None without a position)."""
-    if not (result.ok and result.x_m is not None and result.yaw is not None):
-        return None
-    cov = (np.asarray(result.covariance_xy, np.float64) if result.covariance_xy is not None
-           else np.eye(2))
-    return Fix(stamp_s, float(result.x_m), float(result.y_m), float(result.yaw), cov,
-               YAW_SIGMA.get(result.position_source or 'weighted', YAW_SIGMA['weighted']))
+from unav_ros.tracking import fix_from_result, Tracker, TrackerConfig, walls_of_map
 
 
 class TrackedSamples:
@@ -46,7 +30,7 @@ class TrackedSamples:
 
     def add(self, raw: Sample, result: LocalizationResult, stamp_s: float) -> Sample:
         """Track ``result`` (the localization behind ``raw``) and return its tracked sample."""
-        fix = fix_of(result, stamp_s)
+        fix = fix_from_result(result, stamp_s)
         pose = self.tracker.update(fix) if fix is not None else self.tracker.predict(stamp_s)
         believed = pose is not None and pose.believed and fix is not None
         sample = Sample(key=raw.key, point=raw.point, gt_x_m=raw.gt_x_m, gt_y_m=raw.gt_y_m,

@@ -15,9 +15,14 @@ Reset rule, while a focal length is known:
   although the frame matched the map (the result is ok) reset it; frames that did not
   match at all (dark, no similar place) leave the count alone;
 * every ``check_every``-th frame the localizer also estimates the focal length freely
-  on the same correspondences (:meth:`FocalLearner.check_due`); when the median of the
-  last confident checks (at least ``MIN_CHECKS``, at most ``fixes``) differs from the
-  known focal length by more than ``max_disagreement`` (a fraction), it is reset.
+  on the same correspondences (:meth:`FocalLearner.check_due`). A check is evidence
+  only when its free pose explains at least ``CHECK_INLIER_GAIN`` (1.2) times the
+  inliers of the calibrated pose of the same frame: a wrong known focal length loses
+  inliers, while a free focal length is often wrong along the dolly-zoom ambiguity
+  with as many inliers (on the synthetic walks, checks 20 % off with no more inliers
+  reset a correct focal length). When the median of the last such checks (at least
+  ``MIN_CHECKS``, at most ``fixes``) differs from the known focal length by more than
+  ``max_disagreement`` (a fraction), it is reset.
 
 After a reset the learner collects ``fixes`` new fixes from scratch.
 
@@ -43,6 +48,7 @@ LOG = logging.getLogger(__name__)
 
 PathLike = Union[str, os.PathLike]
 MIN_CHECKS = 3
+CHECK_INLIER_GAIN = 1.2
 LEARNED, RESET = 'learned', 'reset'
 STORE_VERSION = 1
 
@@ -180,7 +186,8 @@ class FocalLearner:
         if obs.checked:
             self.frames_since_check = 0
             if obs.check_inliers >= self.min_inliers and _positive(obs.check_focal_px) \
-                    and obs.image_width > 0:
+                    and obs.image_width > 0 \
+                    and obs.check_inliers >= CHECK_INLIER_GAIN * obs.num_inliers:
                 self.checks.append(float(obs.check_focal_px) / obs.image_width)
         elif obs.matched:
             self.frames_since_check += 1

@@ -16,6 +16,13 @@ publishes, stamped with the image's stamp, in frame ``map`` (REP-103):
   outcome, plus ``tracked`` (a pose went out on ``unav/pose`` for this frame),
   ``pose_source`` ('track', 'fix' or null) and ``track`` (the tracker's state).
 
+With a believed track, each frame is localized with the track's prediction as
+prior (``prior_guided``: fewer, nearer candidates are matched). The camera's focal
+length is learned once (``focal_learn_fixes`` confident fixes, 10 here) and kept
+per camera ``frame_id`` in ``focal_store`` (JSON, written atomically; default
+``$ROS_HOME/unav_ros/focal_lengths.json``); setting ``focal_reset`` true forgets
+it (it is then learned again).
+
 Frames that arrive while a localization runs are dropped and counted. With no
 frame for ``camera_timeout`` seconds the status says so (``reason: "no camera
 images"``), repeatedly, so the planner can tell the traveller.
@@ -29,6 +36,8 @@ strings.
 from dataclasses import fields, MISSING
 import json
 import math
+import os
+from pathlib import Path
 import threading
 import time
 from typing import Any, Dict, Optional
@@ -43,6 +52,8 @@ from std_msgs.msg import String
 from unav_ros.geometry import yaw_to_quaternion
 from unav_ros.localization import Localizer
 from unav_ros.localization.config import ConfigError, LocalizerConfig
+from unav_ros.localization.focal import load_focal, remove_focal, save_focal
+from unav_ros.localization.prior import Prior
 from unav_ros.mapfile import MapError
 from unav_ros.models import ModelError
 from unav_ros.nodes.image_msgs import (check_image_msg, compressed_to_bgr8, ImageMessageError,
@@ -51,11 +62,8 @@ from unav_ros.nodes.latest_frame import LatestFrame, RateLimiter
 from unav_ros.nodes.params import declare
 from unav_ros.nodes.spin import spin_node
 from unav_ros.status import NO_CAMERA_IMAGES
-from unav_ros.tracking import Fix, Tracker, TrackerConfig, walls_of_map
+from unav_ros.tracking import fix_from_result, Tracker, TrackerConfig, walls_of_map
 
-# Yaw variance published with a pose (rad^2): PnP headings are good to a few degrees,
-# the paper's weighted-average fallback keeps the PnP heading but its position is coarser.
-YAW_VARIANCE = {'pnp': math.radians(3.0) ** 2, 'weighted': math.radians(10.0) ** 2}
 UNKNOWN_VARIANCE = 1e6  # z, roll, pitch: not estimated (the traveller walks on a floor)
 
 OPTION_HELP = {
@@ -89,11 +97,23 @@ TRACKER_HELP = {
     'relocalize_fixes': 'Agreeing outliers in a row that move the track there (a jump)',
     'lost_after_s': 'Seconds without an accepted fix before the track is dropped',
     'max_sigma_m': 'A track broader than this (metres) is dropped',
+    'inject_share': 'Share of the particles moved to an accepted precise fix (wall '
+                    'permitting)',
+    'inject_max_sigma_m': 'Only fixes this precise (metres, after the floor) move particles',
     'seed': 'Random seed of the particle filter',
 }
 
 
+# Node defaults that differ from the library's: a node serves one camera, whose focal
+# length is worth learning (the library's query sets mix cameras).
+NODE_DEFAULTS = {'focal_learn_fixes': 10}
+MIN_PRIOR_SIGMA_M = 0.1
+MIN_PRIOR_SIGMA_YAW = math.radians(5.0)
+
+
 def _default(f) -> Any:
+    if f.name in NODE_DEFAULTS:
+        return NODE_DEFAULTS[f.name]
     if f.default is not MISSING:
         return f.default
     return f.default_factory()
@@ -117,6 +137,17 @@ class LocalizerNode(Node):
         self.tracking = declare(self, 'tracking', True, 'Publish the tracked pose on '
                                 'unav/pose (false: the raw fix, as on unav/fix)')
         tracker_config = self._declare_tracker()
+        self.prior_guided = declare(self, 'prior_guided', True, 'Localize with the tracked '
+                                    "pose's prediction as prior (needs tracking)")
+        store = declare(self, 'focal_store', '', 'JSON file of the learned focal length per '
+                        'camera frame_id (empty: $ROS_HOME/unav_ros/focal_lengths.json)')
+        self.focal_store = Path(store).expanduser() if store else Path(os.environ.get(
+            'ROS_HOME', Path.home() / '.ros')) / 'unav_ros' / 'focal_lengths.json'
+        declare(self, 'focal_reset', False, "Set true to forget the camera's learned focal "
+                'length (it is learned again)')
+        self._focal_reset = threading.Event()
+        self.camera_id: Optional[str] = None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         if not map_dir:
             raise ConfigError('parameter map_dir is required (a map directory)')
         started = time.monotonic()
@@ -172,6 +203,71 @@ class LocalizerNode(Node):
         except ValueError as exc:
             raise ConfigError(f'tracker parameter: {exc}') from exc
 
+    def _on_set_parameters(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+        for param in params:
+            if param.name == 'focal_reset' and param.value:
+                self._focal_reset.set()
+        return SetParametersResult(successful=True)
+
+    def _camera_focal(self, frame_id: str) -> None:
+        """On the first frame of a camera, take its stored focal length (or learn it)."""
+        camera = frame_id or 'camera'
+        learner = self.localizer.focal_learner
+        if self._focal_reset.is_set():
+            self._focal_reset.clear()
+            self._store_focal(remove_focal, camera)
+            if learner is not None:
+                learner.reset('focal_reset parameter')
+            self.localizer.known_focal = None
+            self.get_logger().info(f'focal length of camera {camera!r} forgotten; learning it '
+                                   'again')
+        if camera == self.camera_id or learner is None:
+            self.camera_id = camera
+            return
+        if self.camera_id is not None:   # another camera: what was learned is not its
+            learner.reset(f'camera {camera!r}')
+            self.localizer.known_focal = None
+        self.camera_id = camera
+        ratio = load_focal(self.focal_store, camera)
+        if ratio is None:
+            return
+        try:
+            self.localizer.known_focal = ratio
+        except ValueError as exc:
+            self.get_logger().warning(f'ignoring the stored focal length of {camera!r}: {exc}')
+            return
+        self.get_logger().info(f'camera {camera!r}: focal length {ratio:.4f} x width from '
+                               f'{self.focal_store}')
+
+    def _store_focal(self, action, camera: str, *args, **kwargs) -> None:
+        try:
+            action(self.focal_store, camera, *args, **kwargs)
+        except (OSError, ValueError) as exc:
+            self.get_logger().error(f'cannot update the focal store {self.focal_store}: {exc}')
+
+    def _after_focal_event(self, event: str) -> None:
+        if event == 'learned':
+            ratio = self.localizer.known_focal
+            self.get_logger().info(f'camera {self.camera_id!r}: focal length learned, '
+                                   f'{ratio:.4f} x width; kept in {self.focal_store}')
+            self._store_focal(save_focal, self.camera_id, ratio,
+                              fixes=self.localizer.config.focal_learn_fixes)
+        elif event == 'reset':
+            self.get_logger().warning(f'camera {self.camera_id!r}: learned focal length reset '
+                                      '(fixes disagreed); learning it again')
+            self._store_focal(remove_focal, self.camera_id)
+
+    def _prior(self, stamp) -> Optional[Prior]:
+        """Return the track's prediction at ``stamp`` as a localization prior, or None."""
+        if not (self.tracking and self.prior_guided):
+            return None
+        pred = self.tracker.predict(stamp.sec + stamp.nanosec * 1e-9)
+        if pred is None or not pred.believed:
+            return None
+        return Prior(pred.x_m, pred.y_m, pred.yaw, max(pred.sigma_m, MIN_PRIOR_SIGMA_M),
+                     max(pred.sigma_yaw, MIN_PRIOR_SIGMA_YAW))
+
     def _clock_s(self) -> float:
         """Return the node's clock in seconds (simulated time under use_sim_time)."""
         return self.get_clock().now().nanoseconds * 1e-9
@@ -226,8 +322,10 @@ class LocalizerNode(Node):
             image = self._decode(msg)
             if image is None:
                 continue
+            self._camera_focal(msg.header.frame_id)
             started = time.monotonic()
-            result = self.localizer.localize(image)
+            result = self.localizer.localize(image, prior=self._prior(msg.header.stamp))
+            self._after_focal_event(result.focal_event)
             self.attempts += 1
             status = result.to_json()
             status.pop('cam_to_world', None)
@@ -238,23 +336,20 @@ class LocalizerNode(Node):
     def _publish_poses(self, result, stamp) -> Dict[str, Any]:
         """Publish the fix and the tracked pose of one attempt; return their status fields."""
         t = stamp.sec + stamp.nanosec * 1e-9
-        if not (result.ok and result.x_m is not None):
+        fix = fix_from_result(result, t)
+        if fix is None:
             track = self.tracker.predict(t) if self.tracking else None
             return {'tracked': False, 'pose_source': None,
                     'track': track.to_json() if track is not None else None}
         self.successes += 1
         cov = (np.asarray(result.covariance_xy, np.float64) if result.covariance_xy is not None
                else np.eye(2))
-        var_yaw = YAW_VARIANCE.get(result.position_source or 'weighted',
-                                   YAW_VARIANCE['weighted'])
-        fix_msg = _pose_msg(stamp, float(result.x_m), float(result.y_m), float(result.yaw),
-                            cov, var_yaw)
+        fix_msg = _pose_msg(stamp, fix.x_m, fix.y_m, fix.yaw, cov, fix.sigma_yaw ** 2)
         self.fix_pub.publish(fix_msg)
         if not self.tracking:
             self.pose_pub.publish(fix_msg)
             return {'tracked': True, 'pose_source': 'fix', 'track': None}
-        track = self.tracker.update(Fix(t, float(result.x_m), float(result.y_m),
-                                        float(result.yaw), cov, math.sqrt(var_yaw)))
+        track = self.tracker.update(fix)
         if track.believed:
             self.pose_pub.publish(_pose_msg(stamp, track.x_m, track.y_m, track.yaw,
                                             track.cov_xy, track.sigma_yaw ** 2))

@@ -60,15 +60,20 @@ class TrackerConfig:
     relocalize_fixes: int = 3
     lost_after_s: float = 6.0
     max_sigma_m: float = 5.0
+    inject_share: float = 0.1
+    inject_max_sigma_m: float = 0.3
     seed: int = 0
 
     def check(self) -> 'TrackerConfig':
         """Validate and return self."""
         for name in ('max_speed_mps', 'accel_sigma_mps2', 'turn_sigma_dps', 'min_fix_sigma_m',
-                     'min_fix_sigma_yaw_deg', 'gate_chi2', 'lost_after_s', 'max_sigma_m'):
+                     'min_fix_sigma_yaw_deg', 'gate_chi2', 'lost_after_s', 'max_sigma_m',
+                     'inject_max_sigma_m'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+        if not 0.0 <= self.inject_share < 1.0:
+            raise ValueError(f'inject_share must be in [0, 1), got {self.inject_share!r}')
         for name, least in (('particles', 10), ('confirm_fixes', 1), ('relocalize_fixes', 1)):
             if int(getattr(self, name)) < least:
                 raise ValueError(f'{name} must be >= {least}, got {getattr(self, name)!r}')
@@ -180,6 +185,7 @@ class Tracker:
             return self._start(fix, TENTATIVE if cfg.confirm_fixes > 1 else TRACKING, 'start')
         d2 = self._gate_distance(fix)
         if d2 <= cfg.gate_chi2:
+            self._inject(fix)
             self._weigh(fix)
             self.pending = []
             self.last_accepted_s = fix.stamp_s
@@ -300,6 +306,30 @@ class Tracker:
         d2 = float(nu @ np.linalg.solve(cov + fix_cov, nu))
         dyaw = float(_wrap(np.array(fix.yaw - yaw)))
         return d2 + dyaw ** 2 / (var_yaw + fix_sigma_yaw ** 2)
+
+    def _inject(self, fix: Fix) -> None:
+        """
+        Move ``inject_share`` of the particles to where a precise accepted fix says.
+
+        Only fixes within ``inject_max_sigma_m`` (after the floor) do it, wall permitting.
+
+        A narrow cloud that a good fix finds a metre or two off (a lag after a turn, a
+        stop) would otherwise only creep towards it through its own tail. The moved
+        particles keep their velocity; a move that would cross a wall is not made, so a
+        fix beyond a wall still cannot pull the track through it.
+        """
+        k = int(self.config.inject_share * len(self.xy))
+        cov, sigma_yaw = self._floored(fix)
+        if k <= 0 or np.linalg.eigvalsh(cov)[-1] > self.config.inject_max_sigma_m ** 2:
+            return   # a vague fix (the weighted average) cannot say where exactly
+        idx = self.rng.choice(len(self.xy), k, replace=False)
+        new = self.rng.multivariate_normal(fix.xy, cov, k)
+        if self.walls is not None and len(self.walls):
+            keep = ~self.walls.blocked(self.xy[idx], new)
+            idx, new = idx[keep], new[keep]
+        self.xy[idx] = new
+        self.yaw[idx] = _wrap(fix.yaw + self.rng.normal(0.0, sigma_yaw, len(idx)))
+        self.log_w[idx] = self.log_w.max()
 
     def _weigh(self, fix: Fix) -> None:
         cov, sigma_yaw = self._floored(fix)
