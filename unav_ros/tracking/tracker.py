@@ -319,9 +319,9 @@ class Tracker:
         fix beyond a wall still cannot pull the track through it.
         """
         k = int(self.config.inject_share * len(self.xy))
-        cov, sigma_yaw = self._floored(fix)
-        if k <= 0 or np.linalg.eigvalsh(cov)[-1] > self.config.inject_max_sigma_m ** 2:
+        if k <= 0 or self._vague(fix):
             return   # a vague fix (the weighted average) cannot say where exactly
+        cov, sigma_yaw = self._floored(fix)
         idx = self.rng.choice(len(self.xy), k, replace=False)
         new = self.rng.multivariate_normal(fix.xy, cov, k)
         if self.walls is not None and len(self.walls):
@@ -330,6 +330,11 @@ class Tracker:
         self.xy[idx] = new
         self.yaw[idx] = _wrap(fix.yaw + self.rng.normal(0.0, sigma_yaw, len(idx)))
         self.log_w[idx] = self.log_w.max()
+
+    def _vague(self, fix: Fix) -> bool:
+        """Tell whether a fix is broader than ``inject_max_sigma_m`` (after the floor)."""
+        cov, _ = self._floored(fix)
+        return bool(np.linalg.eigvalsh(cov)[-1] > self.config.inject_max_sigma_m ** 2)
 
     def _weigh(self, fix: Fix) -> None:
         cov, sigma_yaw = self._floored(fix)
