@@ -64,3 +64,18 @@ def format_table(rows: List[Dict[str, object]], columns: List[str]) -> str:
              '  '.join('-' * w for w in widths)]
     lines += ['  '.join(v.ljust(w) for v, w in zip(row, widths)) for row in cells]
     return '\n'.join(lines)
+
+
+def add_site_arguments(parser) -> None:
+    """Add the synthetic-building arguments: ``--seeds``, ``--size``, ``--cache``, ``--quick``."""
+    parser.add_argument('--seeds', default='0', help='generator seeds, comma-separated (0)')
+    parser.add_argument('--size', default='small', help='site size (small)')
+    parser.add_argument('--cache', default=str(Path.home() / '.cache' / 'unav_ros' / 'bench'),
+                        help='where sites and maps are built once (default %(default)s)')
+    parser.add_argument('--quick', action='store_true',
+                        help='the ORB test map instead of the default-models accuracy map')
+
+
+def parse_seeds(text) -> List[int]:
+    """Return the seeds of a comma-separated ``--seeds`` value."""
+    return [int(s) for s in str(text).split(',') if s.strip()]

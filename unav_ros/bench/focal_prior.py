@@ -37,6 +37,9 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
+from unav_ros.bench.common import add_site_arguments, parse_seeds
+from unav_ros.fileio import atomic_write_text
+
 LOG = logging.getLogger(__name__)
 
 STAGES = ('retrieval', 'match', 'verify', 'pnp', 'total')
@@ -44,12 +47,7 @@ STAGES = ('retrieval', 'match', 'verify', 'pnp', 'total')
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``unav bench focal-prior``."""
-    parser.add_argument('--seeds', default='0', help='generator seeds, comma-separated (0)')
-    parser.add_argument('--size', default='small', help='site size (small)')
-    parser.add_argument('--cache', default=str(Path.home() / '.cache' / 'unav_ros' / 'bench'),
-                        help='where sites and maps are built once (default %(default)s)')
-    parser.add_argument('--quick', action='store_true',
-                        help='the ORB test map instead of the default-models accuracy map')
+    add_site_arguments(parser)
     parser.add_argument('--every', type=int, default=5,
                         help='use every N-th walk frame (5: 2 Hz of the 10 Hz walk)')
     parser.add_argument('--limit', type=int, default=0, help='use at most this many frames')
@@ -180,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
     from unav_ros.localization.localizer import Localizer
     from unav_ros.mapfile import load_map
     try:
-        seeds = [int(s) for s in str(args.seeds).split(',') if s.strip()]
+        seeds = parse_seeds(args.seeds)
         base = config_from_args(args).to_dict()
     except (ValueError, ConfigError) as exc:
         print(f'unav bench focal-prior: {exc}')
@@ -230,7 +228,7 @@ def run(args: argparse.Namespace) -> int:
                                'query photos'))
         report.append(entry)
     if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=1, default=str))
+        atomic_write_text(Path(args.json), json.dumps(report, indent=1, default=str))
     return 0
 
 

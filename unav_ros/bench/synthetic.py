@@ -36,6 +36,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from unav_ros.bench.common import add_site_arguments, parse_seeds
 from unav_ros.evaluation.metrics import pose_shares, Sample, summarize
 from unav_ros.geometry import transform_scale
 
@@ -50,12 +51,7 @@ COLUMNS = ['seed', 'case', 'success', 'median_m', 'p90_m', 'max_m', 'within_1m',
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``unav bench synthetic``."""
-    parser.add_argument('--seeds', default='0', help='generator seeds, comma-separated (0)')
-    parser.add_argument('--size', default='small', help='site size (small)')
-    parser.add_argument('--cache', default=str(Path.home() / '.cache' / 'unav_ros' / 'bench'),
-                        help='where sites and maps are built once (default %(default)s)')
-    parser.add_argument('--quick', action='store_true',
-                        help='the ORB test map instead of the default-models accuracy map')
+    add_site_arguments(parser)
     parser.add_argument('--perturbations', default=DEFAULT_PERTURBATIONS,
                         help='comma-separated cases (default %(default)s)')
     parser.add_argument('--rebuild', action='store_true',
@@ -189,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
     from unav_ros.localization.cli import config_from_args
     from unav_ros.localization.config import ConfigError
     try:
-        seeds = [int(s) for s in str(args.seeds).split(',') if s.strip()]
+        seeds = parse_seeds(args.seeds)
         cases = [c.strip() for c in args.perturbations.split(',') if c.strip()]
         parsed = [(c, *parse_case(c)) for c in cases]
         base = config_from_args(args).to_dict()
