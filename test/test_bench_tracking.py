@@ -8,7 +8,7 @@ from unav_ros.bench import tracking as bt
 
 
 def straight_walk(x0, y0, n, noise=0.02, seed=0, wrong=()):
-    """Records of a walk along +x at 1 m/s, 2 Hz; frames in ``wrong`` are 6 m off."""
+    """Return the records of a walk along +x at 1 m/s, 2 Hz; frames in ``wrong`` 6 m off."""
     rng = np.random.default_rng(seed)
     out = []
     for k in range(n):
