@@ -54,18 +54,25 @@ def test_learns_the_median_of_confident_fixes_only():
     assert other.focal_ratio == pytest.approx(TRUE_F / W)
 
 
-def test_resets_after_consecutive_matched_failures():
-    """Resets after consecutive matched failures."""
+def test_resets_when_only_a_free_focal_finds_the_pose():
+    """Resets after frames in a row that a free focal length poses and the known one cannot."""
     learner = FocalLearner(fixes=3, reset_failures=3, check_every=0,
                            focal_ratio=TRUE_F / W)
-    assert learner.add(calibrated(ok=False)) == ''
-    assert learner.add(calibrated(ok=False)) == ''
+
+    def free_only():
+        return calibrated(ok=False, checked=True, check_focal_px=TRUE_F * 1.05,
+                          check_inliers=120)
+
+    assert learner.add(free_only()) == ''
+    assert learner.add(free_only()) == ''
     assert learner.add(calibrated()) == ''  # a calibrated pose clears the count
-    assert learner.add(calibrated(ok=False)) == ''
+    assert learner.add(free_only()) == ''
     assert learner.add(calibrated(ok=False, matched=False)) == ''  # no match: neutral
-    assert learner.add(calibrated(ok=False)) == ''
+    for _ in range(5):   # neither focal length finds a pose (facing a wall): neutral
+        assert learner.add(calibrated(ok=False, checked=True)) == ''
+    assert learner.add(free_only()) == ''
     assert learner.known
-    assert learner.add(calibrated(ok=False)) == 'reset'
+    assert learner.add(free_only()) == 'reset'
     assert not learner.known and 'in a row' in learner.last_reset_reason
     # learning starts again from scratch
     assert [learner.add(fix(TRUE_F)) for _ in range(3)] == ['', '', 'learned']

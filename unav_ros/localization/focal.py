@@ -11,9 +11,13 @@ image keeps working.
 
 Reset rule, while a focal length is known:
 
-* ``reset_failures`` consecutive frames whose calibrated PnP gives no published pose
-  although the frame matched the map (the result is ok) reset it; frames that did not
-  match at all (dark, no similar place) leave the count alone;
+* ``reset_failures`` consecutive frames whose calibrated PnP gives no confident pose
+  while a free-focal PnP on the same points does (the localizer tries one whenever the
+  calibrated pose is not confident) reset it; frames where neither finds a pose (a
+  wall, too few matches: nothing to do with the focal length) or that did not match at
+  all leave the count alone. In the closed-loop trials, counting every frame without
+  a calibrated pose reset a correct focal length (0.763 x width, true 0.764) whenever
+  the traveller faced a wall, and the next one learned was 10 % off;
 * every ``check_every``-th frame the localizer also estimates the focal length freely
   on the same correspondences (:meth:`FocalLearner.check_due`). A check is evidence
   only when its free pose explains at least ``CHECK_INLIER_GAIN`` (1.2) times the
@@ -194,9 +198,13 @@ class FocalLearner:
         if obs.matched:
             calibrated_ok = (obs.pnp_used and obs.focal_source == 'known'
                              and obs.num_inliers >= self.min_inliers)
-            self.failures = 0 if calibrated_ok else self.failures + 1
+            free_ok = obs.checked and obs.check_inliers >= self.min_inliers
+            if calibrated_ok:
+                self.failures = 0
+            elif free_ok:   # the free focal length finds the pose the known one cannot
+                self.failures += 1
         if self.reset_failures and self.failures >= self.reset_failures:
-            self.reset(f'{self.failures} matched frames in a row without a calibrated pose')
+            self.reset(f'{self.failures} frames in a row posed by a free focal length only')
             return RESET
         if len(self.checks) >= MIN_CHECKS:
             free = float(np.median(self.checks))

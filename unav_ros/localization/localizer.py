@@ -355,9 +355,10 @@ class Localizer:
         """
         Estimate the pose from the pooled correspondences of the candidates.
 
-        Calibrated (focal fixed) when the focal length is known; with ``check`` the
-        focal length is also estimated freely on the same points, into ``_focal_check``
-        as (focal at the input resolution or None, inliers).
+        Calibrated (focal fixed) when the focal length is known; with ``check``, or when
+        the calibrated pose is not confident, the focal length is also estimated freely on
+        the same points, into ``_focal_check`` as (focal at the input resolution or None,
+        inliers): the learner's evidence for or against the known focal length.
         """
         cfg = self.config
         pool = (selection.accepted if cfg.pnp_candidates == 'accepted'
@@ -385,7 +386,9 @@ class Localizer:
                 cfg.ransac_seed, cfg.pnp_ransac_runs)
         known = None if self._known_focal is None else self._known_focal * w
         pnp = estimate_pose(*args, known_focal_px=known)
-        if check and known is not None:
+        weak = not (pnp.ok and pnp.num_inliers >= cfg.pnp_min_inliers)
+        if known is not None and (check or weak):
+            # a periodic check, or: would a free focal length find the pose this one cannot?
             free = estimate_pose(*args)
             self._focal_check = ((free.focal_px / query.scale
                                   if free.ok and free.focal_source == 'estimated' else None),

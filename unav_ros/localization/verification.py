@@ -33,12 +33,26 @@ def verify_matches(points0: np.ndarray, points1: np.ndarray, method: str = 'fund
         keep = np.zeros(len(p0), bool)
         keep[order] = verify_matches(p0[order], p1[order], method, threshold_px, confidence)
         return keep
-    if method == 'fundamental':
-        _, mask = cv2.findFundamentalMat(p0, p1, cv2.USAC_MAGSAC, threshold_px, confidence,
-                                         10000)
-    else:
-        _, mask = cv2.findHomography(p0, p1, cv2.USAC_MAGSAC, threshold_px, maxIters=10000,
-                                     confidence=confidence)
+    try:
+        mask = _ransac(p0, p1, method, cv2.USAC_MAGSAC, threshold_px, confidence)
+    except cv2.error:
+        # USAC asserts on degenerate samples (repeated or collinear points: a frame
+        # facing a blank wall); plain RANSAC copes, and a candidate it cannot verify
+        # keeps no matches rather than failing the whole localization
+        try:
+            mask = _ransac(p0, p1, method, cv2.RANSAC, threshold_px, confidence)
+        except cv2.error:
+            mask = None
     if mask is None or len(mask) != len(p0):
         return np.zeros(len(p0), bool)
     return mask.reshape(-1).astype(bool)
+
+
+def _ransac(p0: np.ndarray, p1: np.ndarray, method: str, flag: int, threshold_px: float,
+            confidence: float):
+    if method == 'fundamental':
+        _, mask = cv2.findFundamentalMat(p0, p1, flag, threshold_px, confidence, 10000)
+    else:
+        _, mask = cv2.findHomography(p0, p1, flag, threshold_px, maxIters=10000,
+                                     confidence=confidence)
+    return mask
