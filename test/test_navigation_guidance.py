@@ -325,3 +325,25 @@ def test_imprecise_poses_are_not_used(planner):
     assert lost.kind == 'lost'
     g.update_pose(*px(3, 0), 0.0, 4.0, sigma_m=0.1)                # a precise one: used
     assert g.position_px == pytest.approx(px(3, 0)) and g.imprecise == 0
+
+
+def test_a_step_whose_leg_end_is_behind_a_wall_aims_at_the_route_in_sight():
+    """Beside the leg behind a wall stub, the step aims at the route past the stub."""
+    pos = {f'c{i}': px(i * 1.5, 0) for i in range(13)}
+    walls_m = [[(-1, -1.5), (19, -1.5)], [(-1, 1.5), (19, 1.5)], [(-1, -1.5), (-1, 1.5)],
+               [(19, -1.5), (19, 1.5)], [(8, 0.5), (8, 1.5)]]   # a stub from the south wall
+    walls = np.array([[px(*a), px(*b)] for a, b in walls_m])
+    graph = build_navigable_graph(pos, walls, MPP, clearance_m=0.3, max_edge_m=4.0)
+    corridor = RoutePlanner(graph, walls, MPP, [Place('End', 'c12', *px(18, 0))])
+    g = Guidance(corridor, GuidanceConfig(start_confirmations=1))
+    g.update_pose(*px(0.5, 0), 0.0, 0.0)
+    [start] = g.set_destination('End', 0.0)
+    assert 'walk straight ahead' in start.text.lower()
+    g.update_pose(*px(7.5, 1.2), 0.0, 1.0)   # behind the stub, facing east (heading 0)
+    [step] = g.next_step(2.0)
+    # the leg's end (18, 0) and the leg's own heading (east) both run into the stub; the
+    # route at x ~ 8.25 is in sight at about 58 deg left: 10 o'clock
+    assert "10 o'clock" in step.text, step.text
+    here = np.array(px(7.5, 1.2))
+    assert not corridor.is_clear(here, np.array(px(18, 0)))
+    assert not corridor.is_clear(here, here + np.array([3.0 / MPP, 0.0]))

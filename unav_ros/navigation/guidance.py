@@ -29,6 +29,7 @@ from unav_ros.navigation.route import Route, RouteError, RoutePlanner
 from unav_ros.status import NO_CAMERA_IMAGES
 
 LOG = logging.getLogger(__name__)
+AIM_STEP_M = 0.25   # route points tried, back from a leg's end, when its end is out of sight
 
 IDLE, WAITING, NAVIGATING, ARRIVED = 'idle', 'waiting', 'navigating', 'arrived'
 _REPLAN_WORDING = {'off_route': wording.off_route, 'wrong_way': wording.wrong_way}
@@ -341,13 +342,39 @@ class Guidance:
         """
         leg = self.legs[k]
         heading, walk = leg.heading_deg, max(leg.end_m - max(along, leg.start_m), 0.0)
-        end = np.asarray(leg.end_px, dtype=np.float64)
-        if along >= leg.start_m and self.planner.is_clear(self.position_px, end):
-            d_m = float(np.linalg.norm(end - self.position_px)) * self.planner.meters_per_pixel
+        aim = self._aim(leg, along) if along >= leg.start_m else None
+        if aim is not None:
+            d_m = float(np.linalg.norm(aim - self.position_px)) * self.planner.meters_per_pixel
             if d_m > 1e-6:
-                heading, walk = heading_between_deg(self.position_px, end), d_m
+                heading, walk = heading_between_deg(self.position_px, aim), d_m
         return wording.turn_then_walk(relative_hour(self.heading_deg, heading), walk,
                                       self.config.units)
+
+    def _aim(self, leg: Leg, along: float) -> Optional[np.ndarray]:
+        """
+        Return the farthest point of the route on this leg that the traveller can walk to.
+
+        The leg's end when the straight walk there is clear; else the farthest route
+        point before it (every 0.25 m back to 0.5 m ahead of the traveller) with a clear
+        walk. A traveller beside the leg, whose line to the leg's end crosses a wall, is
+        so steered back to the route instead of along a heading into the wall (a
+        closed-loop trial walked into the same wall four times). None: nothing in sight.
+        """
+        end = np.asarray(leg.end_px, dtype=np.float64)
+        if self.planner.is_clear(self.position_px, end):
+            return end
+        for s in np.arange(leg.end_m - AIM_STEP_M, along + 0.5 - 1e-9, -AIM_STEP_M):
+            point = self._point_at(float(s))
+            if self.planner.is_clear(self.position_px, point):
+                return point
+        return None
+
+    def _point_at(self, along_m: float) -> np.ndarray:
+        """Return the route's point (pixels) ``along_m`` metres from its start."""
+        cum, pts = self.route.cumulative_m, self.route.points_px
+        i = int(np.clip(np.searchsorted(cum, along_m, side='right') - 1, 0, len(pts) - 2))
+        f = (along_m - cum[i]) / max(cum[i + 1] - cum[i], 1e-12)
+        return pts[i] + float(np.clip(f, 0.0, 1.0)) * (pts[i + 1] - pts[i])
 
     def _replan(self, now: float, why: str) -> List[Prompt]:
         self._last_replan = now
