@@ -125,8 +125,9 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # 4 m past the branch: back round its corner, a taut path (south-west first)
         "!You are off the route. New route: Sharp right to 5 o'clock, then walk 6 feet",
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
-        # found again: the current step from the new heading, at once
-        "Slight left to 11 o'clock, then walk 11 feet",
+        # found again: the current step from the new heading, at once; walked along the
+        # spoken 11 o'clock it would meet a wall after 11 feet, so it stops 0.5 m short
+        "Slight left to 11 o'clock, then walk 10 feet",
         # the turn is said within turn_radius_m (0.75 m) of the corner: this walker is
         # there already facing south, so the step is straight ahead
         'Walk straight ahead 26 feet',
@@ -347,3 +348,20 @@ def test_a_step_whose_leg_end_is_behind_a_wall_aims_at_the_route_in_sight():
     here = np.array(px(7.5, 1.2))
     assert not corridor.is_clear(here, np.array(px(18, 0)))
     assert not corridor.is_clear(here, here + np.array([3.0 / MPP, 0.0]))
+
+
+def test_square_hits_count_walls_met_squarely_not_trailed_ones(planner):  # noqa: F811
+    """The walls a spoken step would walk into: met at > 30 deg, not at a wall's very end."""
+    here = np.array(px(5.0, 0.0))
+
+    def ahead(heading_deg, metres):
+        h = np.radians(heading_deg)
+        return here + np.array([np.cos(h), np.sin(h)]) * metres / MPP
+
+    assert planner.square_hit_m(here, ahead(90.0, 3.0)) == pytest.approx(1.0)  # south wall
+    assert planner.square_hit_m(here, ahead(90.0, 0.8)) is None               # stops short
+    assert planner.square_hit_m(here, ahead(20.0, 5.0)) is None   # 20 deg: trailed
+    assert planner.square_hit_m(here, ahead(45.0, 3.0)) == pytest.approx(2 ** 0.5, abs=1e-6)
+    corner = np.array(px(13.0, 0.0))   # due east of it, the branch's west wall ends at y = 1
+    jamb = np.array(px(14.0, 1.0))
+    assert planner.square_hit_m(corner, corner + 2.5 * (jamb - corner)) is None

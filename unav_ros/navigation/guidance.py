@@ -30,6 +30,8 @@ from unav_ros.status import NO_CAMERA_IMAGES
 
 LOG = logging.getLogger(__name__)
 AIM_STEP_M = 0.25   # route points tried, back from a leg's end, when its end is out of sight
+SAFE_MARGIN_M = 0.5   # a spoken step ends this far before the wall it points at
+MIN_STEP_M = 0.5      # the shortest step said
 
 IDLE, WAITING, NAVIGATING, ARRIVED = 'idle', 'waiting', 'navigating', 'arrived'
 _REPLAN_WORDING = {'off_route': wording.off_route, 'wrong_way': wording.wrong_way}
@@ -347,8 +349,29 @@ class Guidance:
             d_m = float(np.linalg.norm(aim - self.position_px)) * self.planner.meters_per_pixel
             if d_m > 1e-6:
                 heading, walk = heading_between_deg(self.position_px, aim), d_m
-        return wording.turn_then_walk(relative_hour(self.heading_deg, heading), walk,
-                                      self.config.units)
+        hour = relative_hour(self.heading_deg, heading)
+        return wording.turn_then_walk(hour, self._safe_walk_m(hour, walk), self.config.units)
+
+    def _safe_walk_m(self, hour: int, walk_m: float) -> float:
+        """
+        Shorten a step so that walking it as spoken stops short of a wall.
+
+        The clock hour rounds the direction to 30 degrees: over 5 m that is 2.6 m to the
+        side, into the wall beside a door (closed-loop trials: 10 collisions in 3 trials
+        with poses 0.1 m off). A step whose walk along the spoken hour meets a wall
+        squarely (more than 30 degrees; a glancing wall is trailed) ends
+        ``SAFE_MARGIN_M`` before it, at least ``MIN_STEP_M``; the next step corrects
+        the direction.
+        """
+        if self.position_px is None or self.heading_deg is None:
+            return walk_m
+        spoken = math.radians(self.heading_deg + (hour % 12) * 30.0)
+        unit = np.array([math.cos(spoken), math.sin(spoken)]) / self.planner.meters_per_pixel
+        hit = self.planner.square_hit_m(self.position_px,
+                                        self.position_px + unit * (walk_m + SAFE_MARGIN_M))
+        if hit is None:
+            return walk_m
+        return max(min(walk_m, hit - SAFE_MARGIN_M), MIN_STEP_M)
 
     def _aim(self, leg: Leg, along: float) -> Optional[np.ndarray]:
         """

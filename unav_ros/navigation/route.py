@@ -27,6 +27,7 @@ from unav_ros.navigation.tighten import shortcut_path, tighten_path
 from unav_ros.navigation.waypoints import add_corner_waypoints
 
 LOG = logging.getLogger(__name__)
+JAMB_M = 0.1   # square_hit_m: hits this close to a wall's end do not count
 
 
 @dataclass(frozen=True)
@@ -148,6 +149,35 @@ class RoutePlanner:
         """Tell whether the straight walk from ``a_px`` to ``b_px`` crosses no boundary."""
         return bool(self.index.is_clear(np.reshape(a_px, (1, 2)), np.reshape(b_px, (1, 2)),
                                         clearance=0.0)[0])
+
+    def square_hit_m(self, a_px: Sequence[float], b_px: Sequence[float],
+                     min_angle_deg: float = 30.0) -> Optional[float]:
+        """
+        Return how far (m) the walk ``a_px`` -> ``b_px`` goes before it meets a wall squarely.
+
+        Only walls met at more than ``min_angle_deg`` count: one met at a glancing angle
+        is trailed (a cane user follows it), not walked into. None: no such wall.
+        """
+        seg = self.index.segments
+        if not len(seg):
+            return None
+        a, b = np.asarray(a_px, np.float64), np.asarray(b_px, np.float64)
+        r, q0 = b - a, seg[:, 0]
+        s = seg[:, 1] - q0
+        denom = r[0] * s[:, 1] - r[1] * s[:, 0]
+        ok = np.abs(denom) > 1e-12
+        safe = np.where(ok, denom, 1.0)
+        t = ((q0[:, 0] - a[0]) * s[:, 1] - (q0[:, 1] - a[1]) * s[:, 0]) / safe
+        u = ((q0[:, 0] - a[0]) * r[1] - (q0[:, 1] - a[1]) * r[0]) / safe
+        length = float(np.linalg.norm(r))
+        sin_angle = np.abs(denom) / np.maximum(length * np.linalg.norm(s, axis=1), 1e-12)
+        # a wall's very end (a door jamb passed within 10 cm) is not walked into
+        end = JAMB_M / self.meters_per_pixel / np.maximum(np.linalg.norm(s, axis=1), 1e-12)
+        hit = ok & (t >= 0) & (t <= 1) & (u > end) & (u < 1 - end) & \
+            (sin_angle >= math.sin(math.radians(min_angle_deg)))
+        if not hit.any():
+            return None
+        return float(t[hit].min() * length * self.meters_per_pixel)
 
     def start_node(self, start_px: Sequence[float], place: Optional[Place],
                    batch: int = 32) -> Optional[str]:
