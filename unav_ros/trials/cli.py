@@ -17,6 +17,7 @@ import json
 import os
 from pathlib import Path
 import random
+import sys
 import threading
 import time
 from typing import Any, Dict, List
@@ -25,6 +26,7 @@ from unav_ros.fileio import atomic_write_bytes
 
 DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'unav_ros'
 MAPS = ('full', 'quick')
+MAX_DOMAIN_ID = 232   # the largest ROS_DOMAIN_ID with Fast DDS's default ports on Linux
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,8 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='mean over-rotation of a turn, deg (slight turns: +8 more)')
     parser.add_argument('--turn-spread', type=float, default=10.0,
                         help='standard deviation of a turn, deg')
-    parser.add_argument('--domain-id', type=int, default=random.randint(1, 100),
-                        help='ROS_DOMAIN_ID of the trial graph (discovery stays on localhost)')
+    parser.add_argument('--domain-id', type=int, default=random.randint(101, MAX_DOMAIN_ID),
+                        help='ROS_DOMAIN_ID of the first trial graph (1-232; discovery stays '
+                             "on localhost; the default avoids the test suite's 1-100)")
 
 
 def prepare(cache: Path, seed: int, size: str, which: str):
@@ -96,7 +99,7 @@ def run_batch(site, map_dir: Path, specs, out: Path, domain_id: int, settings,
         with echo_lock:
             echo(f'[trial] {spec.name}: to {spec.destination} ({spec.route_m} m)'
                  + (f', deviation {spec.deviation}' if spec.deviation else ''))
-        domain = 1 + (domain_id - 1 + k % max(1, jobs)) % 100
+        domain = 1 + (domain_id - 1 + k % max(1, jobs)) % MAX_DOMAIN_ID
         result = run_trial(site, map_dir, spec, out / spec.name, domain, settings)
         dest = site.destination(spec.destination)
         with draw_lock:   # matplotlib's pyplot is not thread-safe
@@ -147,6 +150,10 @@ def run(args: argparse.Namespace) -> int:
     from unav_ros.trials.scenario import make_trials
     from unav_ros.trials.traveller import TravellerConfig
 
+    if not 1 <= args.domain_id <= MAX_DOMAIN_ID:
+        print(f'unav trial: --domain-id must be 1-{MAX_DOMAIN_ID}, got {args.domain_id}',
+              file=sys.stderr)
+        return 2
     cache = args.cache.expanduser()
     site, map_dir = prepare(cache, args.seed, args.size, args.map)
     planner = load_map_planner(map_dir).planner
