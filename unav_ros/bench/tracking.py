@@ -92,9 +92,8 @@ def localize_walk(site, localizer, node_path: List[str], seed: int, rate: float,
     With a ``tracker`` each frame is localized with its prediction as prior and the
     fix is fed back, as in ``localizer_node``.
     """
-    from unav_ros.tracking import fix_from_result
+    from unav_ros.tracking import fix_from_result, prior_of
     from unav_ros.geometry import heading_to_yaw
-    from unav_ros.localization.prior import Prior
     from unav_ros.sim import render
     from unav_ros.sim.generate import WALK_FOV_DEG, WALK_HEIGHT_M, WALK_SIZE, WALK_SPEED_M_S
     from unav_ros.sim.trajectories import walk_poses
@@ -104,12 +103,7 @@ def localize_walk(site, localizer, node_path: List[str], seed: int, rate: float,
     for p in poses:
         image = render.render_perspective_m(site.world, (p.x_m, p.y_m), p.height_m,
                                             p.heading_deg, WALK_FOV_DEG, *WALK_SIZE)
-        prior = None
-        if tracker is not None:
-            pred = tracker.predict(p.stamp_s)
-            if pred is not None and pred.believed:
-                prior = Prior(pred.x_m, pred.y_m, pred.yaw, max(pred.sigma_m, 0.1),
-                              max(pred.sigma_yaw, math.radians(5.0)))
+        prior = prior_of(tracker.predict(p.stamp_s)) if tracker is not None else None
         result = localizer.localize(image, prior=prior)
         rec = {'t': p.stamp_s, 'gt': [p.x_m, p.y_m, heading_to_yaw(p.heading_deg)],
                'ok': bool(result.ok and result.x_m is not None),

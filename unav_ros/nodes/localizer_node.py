@@ -35,7 +35,6 @@ strings.
 
 from dataclasses import fields, MISSING
 import json
-import math
 import os
 from pathlib import Path
 import threading
@@ -53,7 +52,6 @@ from unav_ros.geometry import yaw_to_quaternion
 from unav_ros.localization import Localizer
 from unav_ros.localization.config import ConfigError, LocalizerConfig
 from unav_ros.localization.focal import load_focal, remove_focal, save_focal
-from unav_ros.localization.prior import Prior
 from unav_ros.mapfile import MapError
 from unav_ros.models import ModelError
 from unav_ros.nodes.image_msgs import (check_image_msg, compressed_to_bgr8, ImageMessageError,
@@ -62,7 +60,8 @@ from unav_ros.nodes.latest_frame import LatestFrame, RateLimiter
 from unav_ros.nodes.params import declare
 from unav_ros.nodes.spin import spin_node
 from unav_ros.status import NO_CAMERA_IMAGES
-from unav_ros.tracking import fix_from_result, Tracker, TrackerConfig, walls_of_map
+from unav_ros.tracking import (fix_from_result, prior_of, Tracker, TrackerConfig,
+                               walls_of_map)
 
 UNKNOWN_VARIANCE = 1e6  # z, roll, pitch: not estimated (the traveller walks on a floor)
 
@@ -107,8 +106,6 @@ TRACKER_HELP = {
 # Node defaults that differ from the library's: a node serves one camera, whose focal
 # length is worth learning (the library's query sets mix cameras).
 NODE_DEFAULTS = {'focal_learn_fixes': 10}
-MIN_PRIOR_SIGMA_M = 0.1
-MIN_PRIOR_SIGMA_YAW = math.radians(5.0)
 
 
 def _default(f) -> Any:
@@ -258,15 +255,11 @@ class LocalizerNode(Node):
                                       '(fixes disagreed); learning it again')
             self._store_focal(remove_focal, self.camera_id)
 
-    def _prior(self, stamp) -> Optional[Prior]:
+    def _prior(self, stamp):
         """Return the track's prediction at ``stamp`` as a localization prior, or None."""
         if not (self.tracking and self.prior_guided):
             return None
-        pred = self.tracker.predict(stamp.sec + stamp.nanosec * 1e-9)
-        if pred is None or not pred.believed:
-            return None
-        return Prior(pred.x_m, pred.y_m, pred.yaw, max(pred.sigma_m, MIN_PRIOR_SIGMA_M),
-                     max(pred.sigma_yaw, MIN_PRIOR_SIGMA_YAW))
+        return prior_of(self.tracker.predict(stamp.sec + stamp.nanosec * 1e-9))
 
     def _clock_s(self) -> float:
         """Return the node's clock in seconds (simulated time under use_sim_time)."""

@@ -21,6 +21,8 @@ import numpy as np
 from unav_ros.tracking.tracker import Fix
 
 YAW_SIGMA = {'pnp': math.radians(3.0), 'weighted': math.radians(90.0)}
+MIN_PRIOR_SIGMA_M = 0.1
+MIN_PRIOR_SIGMA_YAW = math.radians(5.0)
 WEIGHTED_SIGMA_M = 2.5
 
 
@@ -40,3 +42,17 @@ def fix_from_result(result, stamp_s: float) -> Optional[Fix]:
         return None
     return make_fix(stamp_s, result.x_m, result.y_m, result.yaw, result.covariance_xy,
                     result.position_source)
+
+
+def prior_of(pose):
+    """
+    Return a believed :class:`~unav_ros.tracking.tracker.TrackedPose` as a localization prior.
+
+    None when there is no pose or it is not believed. The spread is floored (0.1 m, 5 deg)
+    so that a tight track still admits the views around it.
+    """
+    if pose is None or not pose.believed:
+        return None
+    from unav_ros.localization.prior import Prior
+    return Prior(pose.x_m, pose.y_m, pose.yaw, max(pose.sigma_m, MIN_PRIOR_SIGMA_M),
+                 max(pose.sigma_yaw, MIN_PRIOR_SIGMA_YAW))
