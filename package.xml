@@ -25,6 +25,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-h5py</exec_depend>
   <exec_depend>python3-pil</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>espeak-ng</exec_depend>
   <exec_depend>alsa-utils</exec_depend>
   <!-- No rosdep keys; installed with pip (see README): torch, onnxruntime, pycolmap,

@@ -121,13 +121,15 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         '!Route to Room 101, 65 feet. Walk straight ahead 40 feet',
         '!You are going the wrong way. Turn around, then walk 34 feet',
         'In 11 feet, turn right',
-        "Turn right to 3 o'clock, then walk 27 feet",
-        # 4 m past the branch: back round its corner, a taut path (south-west first)
-        "!You are off the route. New route: Sharp right to 5 o'clock, then walk 6 feet",
+        # 1 m before the corner: 3 o'clock would walk along the branch's west wall from
+        # its corner, which the body meets; 2 o'clock walks into the branch
+        "Turn right to 2 o'clock, then walk 11 feet",
+        # 2 m past the branch: back round its corner, a taut path (south-west first)
+        "!You are off the route. New route: Sharp right to 5 o'clock, then walk 5 feet",
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
-        # found again: the current step from the new heading, at once; walked along the
-        # spoken 11 o'clock it would meet a wall after 11 feet, so it stops 0.5 m short
-        "Slight left to 11 o'clock, then walk 10 feet",
+        # found again: the current step from the new heading, at once: back west to
+        # the branch's mouth
+        'Walk straight ahead 11 feet',
         # the turn is said within turn_radius_m (0.75 m) of the corner: this walker is
         # there already facing south, so the step is straight ahead
         'Walk straight ahead 26 feet',
@@ -233,8 +235,10 @@ def test_next_step_is_from_the_traveller_now(planner):
     g.update_pose(*px(2, 0), 0.0, 1.0)
     assert [p.text for p in g.next_step(1.5)] == ['Walk straight ahead 40 feet']
     g.update_pose(*px(8, 0), 90.0, 3.0)          # 6 m on in 2 s, looking south
-    assert [p.text for p in g.next_step(3.5)] == ["Turn left to 9 o'clock, then walk 21 feet"]
-    assert [p.text for p in g.next_step(3.6)] == ["Turn left to 9 o'clock, then walk 21 feet"]
+    # the spoken 9 o'clock is 4 deg from the route's direction: what is left of the leg
+    # (6.28 m) times the cosine of that rounding, 20 feet; asked again, the same
+    assert [p.text for p in g.next_step(3.5)] == ["Turn left to 9 o'clock, then walk 20 feet"]
+    assert [p.text for p in g.next_step(3.6)] == ["Turn left to 9 o'clock, then walk 20 feet"]
 
 
 def test_pose_outside_the_map_waits_for_a_better_one(planner):
@@ -343,8 +347,12 @@ def test_a_step_whose_leg_end_is_behind_a_wall_aims_at_the_route_in_sight():
     g.update_pose(*px(7.5, 1.2), 0.0, 1.0)   # behind the stub, facing east (heading 0)
     [step] = g.next_step(2.0)
     # the leg's end (18, 0) and the leg's own heading (east) both run into the stub; the
-    # route at x ~ 8.25 is in sight at about 58 deg left: 10 o'clock
-    assert "10 o'clock" in step.text, step.text
+    # route at x ~ 8.25 is in sight at about 58 deg left: 10 o'clock, or 9 o'clock to the
+    # route's centre line first; either way the step as spoken keeps the body off the stub
+    assert "10 o'clock" in step.text or "9 o'clock" in step.text, step.text
+    hour = 10 if "10 o'clock" in step.text else 9
+    feet = float(step.text.split('walk ')[1].split()[0])
+    assert corridor.body_hit_m(px(7.5, 1.2), hour * 30.0, feet * 0.3048) is None
     here = np.array(px(7.5, 1.2))
     assert not corridor.is_clear(here, np.array(px(18, 0)))
     assert not corridor.is_clear(here, here + np.array([3.0 / MPP, 0.0]))
@@ -365,3 +373,42 @@ def test_square_hits_count_walls_met_squarely_not_trailed_ones(planner):  # noqa
     corner = np.array(px(13.0, 0.0))   # due east of it, the branch's west wall ends at y = 1
     jamb = np.array(px(14.0, 1.0))
     assert planner.square_hit_m(corner, corner + 2.5 * (jamb - corner)) is None
+
+
+def test_the_body_meets_a_jamb_that_the_centre_line_misses(planner):
+    """A walk 5 cm beside the branch's corner: the line passes it, the body does not."""
+    beside, middle = px(14.05, 0.0), px(15.0, 0.0)
+    assert planner.square_hit_m(beside, px(14.05, 3.0)) is None       # the jamb's last 10 cm
+    assert planner.body_hit_m(beside, 90.0, 3.0) == pytest.approx(1.0, abs=0.05)
+    assert planner.body_hit_m(middle, 90.0, 5.0) is None               # down the branch
+    assert planner.is_clear(beside, px(14.05, 5.0))
+    assert not planner.walk_is_clear(beside, px(14.05, 5.0))
+    assert planner.walk_is_clear(middle, px(15.0, 5.0))
+
+
+def two_corridors():
+    """Two corridors (y in -1..1 and 1..3, x in 0..12) joined by a door at x = 4..5."""
+    pos = {f'a{i}': px(0.5 + i, 0.0) for i in range(12)}
+    pos.update({f'b{i}': px(0.5 + i, 2.0) for i in range(12)})
+    walls_m = [[(0, -1), (12, -1)], [(0, 3), (12, 3)], [(0, -1), (0, 3)], [(12, -1), (12, 3)],
+               [(0, 1), (4, 1)], [(5, 1), (12, 1)]]
+    walls = np.array([[px(*a), px(*b)] for a, b in walls_m])
+    graph = build_navigable_graph(pos, walls, MPP, clearance_m=0.3, max_edge_m=2.5)
+    return RoutePlanner(graph, walls, MPP, [Place('East', 'b11', *px(11.5, 2.0))])
+
+
+def test_walked_past_the_door_with_the_route_behind_the_wall_is_off_the_route():
+    """1.4 m from the route but with the wall between: re-planned, not steered into it."""
+    g = Guidance(two_corridors(), GuidanceConfig(start_confirmations=1,
+                                                 replan_confirmations=2))
+    g.update_pose(*px(1.0, 0.0), 0.0, 0.0)
+    [start] = g.set_destination('East', 0.0)
+    assert 'Route to East' in start.text
+    said = []
+    for k, x in enumerate(np.arange(1.5, 8.01, 0.5)):     # east along the first corridor
+        said += [p.text for p in g.update_pose(*px(x, 0.6), 0.0, 1.0 + k)]
+    assert any('off the route' in text for text in said), said
+    # the new route leads back west to the door: the step turns the traveller around
+    replan = next(text for text in said if 'off the route' in text)
+    assert 'Turn around' in replan or "o'clock" in replan
+    assert g.route.points_px[:, 0].min() <= px(5.0, 0)[0]

@@ -22,6 +22,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
+from unav_ros.geometry import wrap_deg
 from unav_ros.navigation import wording
 from unav_ros.navigation.instructions import (arrival_sentence, heading_between_deg, Leg,
                                               relative_hour, route_legs)
@@ -32,6 +33,8 @@ LOG = logging.getLogger(__name__)
 AIM_STEP_M = 0.25   # route points tried, back from a leg's end, when its end is out of sight
 SAFE_MARGIN_M = 0.5   # a spoken step ends this far before the wall it points at
 MIN_STEP_M = 0.5      # the shortest step said
+STEP_DONE_M = 0.3     # a step is walked when the traveller is this close to its length
+SECONDS_PER_WORD = 0.45   # a spoken sentence's length (espeak-ng at 160 wpm: 0.375) + latency
 
 IDLE, WAITING, NAVIGATING, ARRIVED = 'idle', 'waiting', 'navigating', 'arrived'
 _REPLAN_WORDING = {'off_route': wording.off_route, 'wrong_way': wording.wrong_way}
@@ -119,11 +122,17 @@ class Guidance:
         self._start_poses: List[np.ndarray] = []  # the latest poses while waiting to start
         self._astray = 0   # poses in a row off the route or walking back along it
         self._step_along = 0.0   # progress when the last step was said
+        self._said_walk_m: Optional[float] = None   # the walk of the last step worded
+        self._walk_from: Optional[np.ndarray] = None   # where the last step was said
+        self._walk_m: Optional[float] = None   # and how far it said to walk
+        self._walk_start_s = math.inf   # when that sentence is likely to have been heard
+        self._now = -math.inf   # the time of the latest input
 
     # --- requests ------------------------------------------------------------------------
 
     def set_destination(self, name: str, now: float) -> List[Prompt]:
         """Start guidance to ``name`` (from the last pose, or as soon as one arrives)."""
+        self._now = now
         try:
             place = self.planner.place(name)
         except RouteError as exc:
@@ -151,6 +160,7 @@ class Guidance:
 
         Asked for explicitly (e.g. 'what is next'), so never rate-limited.
         """
+        self._now = now
         if self.state == WAITING and self.destination is not None:
             return [Prompt(wording.waiting_for_position(self.destination), kind='status')]
         if self.state != NAVIGATING or not self.legs or self.heading_deg is None:
@@ -199,6 +209,7 @@ class Guidance:
         PnP poses were 0.06 m off. ``failure_streak`` of them in a row are said like
         lost localization.
         """
+        self._now = now
         limit = self.config.max_position_sigma_m
         if sigma_m is not None and limit > 0 and sigma_m > limit:
             self.imprecise += 1
@@ -270,8 +281,7 @@ class Guidance:
         self.state = NAVIGATING
         if not self.legs or self._remaining_m() <= self.config.arrival_radius_m:
             return self._arrive(now)
-        first = wording.turn_then_walk(relative_hour(self.heading_deg, self.legs[0].heading_deg),
-                                       self.legs[0].length_m, self.config.units)
+        first = self._step_text(0, 0.0)
         if len(self.legs) > 1 and self.legs[0].length_m < 2.0 * self.config.turn_radius_m and \
                 self.planner.is_clear(self.position_px, self.legs[1].end_px):
             # a first leg of a step or two would be followed at once by the next turn,
@@ -295,7 +305,7 @@ class Guidance:
         if self._remaining_direct_m() <= cfg.arrival_radius_m and \
                 self.planner.is_clear(self.position_px, end):
             return self._arrive(now)
-        why = 'off_route' if cross > cfg.off_route_m else \
+        why = 'off_route' if cross > cfg.off_route_m or not self._route_in_sight(along) else \
             'wrong_way' if along < self._best_m - cfg.wrong_way_m else None
         self._astray = self._astray + 1 if why else 0
         # one wrong localization must not re-plan: the next pose has to agree
@@ -305,7 +315,10 @@ class Guidance:
         if why:
             return []
         self._best_m = max(self._best_m, along)
-        return self._say(self._turn_prompts(along), now)
+        prompts = self._turn_prompts(along)
+        if not prompts and self._step_walked():
+            prompts = [self._step(Prompt(self._step_text(self._leg, along)))]
+        return self._say(prompts, now)
 
     def _turn_prompts(self, along: float) -> List[Prompt]:
         """Announce the turn onto the leg the traveller reached, or warn of the next one."""
@@ -349,29 +362,54 @@ class Guidance:
             d_m = float(np.linalg.norm(aim - self.position_px)) * self.planner.meters_per_pixel
             if d_m > 1e-6:
                 heading, walk = heading_between_deg(self.position_px, aim), d_m
-        hour = relative_hour(self.heading_deg, heading)
-        return wording.turn_then_walk(hour, self._safe_walk_m(hour, walk), self.config.units)
+        hour, walk = self._spoken_step(heading, walk)
+        self._said_walk_m = walk
+        return wording.turn_then_walk(hour, walk, self.config.units)
 
-    def _safe_walk_m(self, hour: int, walk_m: float) -> float:
+    def _spoken_step(self, heading_deg: float, walk_m: float) -> Tuple[int, float]:
         """
-        Shorten a step so that walking it as spoken stops short of a wall.
+        Return the clock hour and distance to say for a walk along ``heading_deg``.
 
         The clock hour rounds the direction to 30 degrees: over 5 m that is 2.6 m to the
         side, into the wall beside a door (closed-loop trials: 10 collisions in 3 trials
-        with poses 0.1 m off). A step whose walk along the spoken hour meets a wall
-        squarely (more than 30 degrees; a glancing wall is trailed) ends
-        ``SAFE_MARGIN_M`` before it, at least ``MIN_STEP_M``; the next step corrects
-        the direction.
+        with poses 0.1 m off). The walk along each hour within 45 degrees of the wanted
+        heading is followed with the traveller's body (:meth:`RoutePlanner.body_hit_m`):
+        it ends ``SAFE_MARGIN_M`` before the first wall met squarely, and the hour that
+        gets farthest towards the wanted heading is said (the nearest hour when none
+        walks ``MIN_STEP_M``). A traveller standing at a wall was otherwise told the
+        rounded hour into it again and again (the closed-loop trials with a perfect
+        localizer: 165 collisions in 40 trials).
         """
-        if self.position_px is None or self.heading_deg is None:
-            return walk_m
-        spoken = math.radians(self.heading_deg + (hour % 12) * 30.0)
-        unit = np.array([math.cos(spoken), math.sin(spoken)]) / self.planner.meters_per_pixel
-        hit = self.planner.square_hit_m(self.position_px,
-                                        self.position_px + unit * (walk_m + SAFE_MARGIN_M))
-        if hit is None:
-            return walk_m
-        return max(min(walk_m, hit - SAFE_MARGIN_M), MIN_STEP_M)
+        rel = wrap_deg(heading_deg - self.heading_deg)
+        nearest = relative_hour(self.heading_deg, heading_deg)
+        if self.position_px is None:
+            return nearest, walk_m
+        mpp = self.planner.meters_per_pixel
+        h = math.radians(heading_deg)
+        aim = self.position_px + np.array([math.cos(h), math.sin(h)]) * (walk_m / mpp)
+        near, far = [], []   # (gain, -off, hour, length): within 45 deg / any other hour
+        for k in range(-5, 7):
+            off = abs(wrap_deg(k * 30.0 - rel))
+            length = walk_m * max(math.cos(math.radians(off)), 0.0) if off <= 45.0 \
+                else min(walk_m, 1.0)
+            said = self.heading_deg + k * 30.0
+            hit = self.planner.body_hit_m(self.position_px, said, length + SAFE_MARGIN_M)
+            if hit is not None:
+                length = min(length, hit - SAFE_MARGIN_M)
+            if length < min(MIN_STEP_M, walk_m):
+                continue
+            u = np.array([math.cos(math.radians(said)), math.sin(math.radians(said))])
+            end = self.position_px + u * (length / mpp)
+            if walk_m - length > 1e-6 and not self.planner.walk_is_clear(end, aim):
+                continue   # e.g. along the wall past the door the route goes through
+            gain = walk_m - float(np.linalg.norm(aim - end)) * mpp
+            (near if off <= 45.0 else far).append((round(gain, 3), -off, k % 12 or 12, length))
+        if near:
+            return max(near)[2:]
+        ahead = [c for c in far if c[0] > 0]
+        if ahead:   # cornered: the wanted direction is walled off, step along the wall
+            return max(ahead)[2:]
+        return nearest, max(min(walk_m, MIN_STEP_M), 0.0) if walk_m > MIN_STEP_M else walk_m
 
     def _aim(self, leg: Leg, along: float) -> Optional[np.ndarray]:
         """
@@ -384,13 +422,31 @@ class Guidance:
         closed-loop trial walked into the same wall four times). None: nothing in sight.
         """
         end = np.asarray(leg.end_px, dtype=np.float64)
-        if self.planner.is_clear(self.position_px, end):
+        if self.planner.walk_is_clear(self.position_px, end):
             return end
-        for s in np.arange(leg.end_m - AIM_STEP_M, along + 0.5 - 1e-9, -AIM_STEP_M):
+        back = np.arange(leg.end_m - AIM_STEP_M, along + 0.5 - 1e-9, -AIM_STEP_M)
+        # then the route's point nearest to the traveller (walked past the corner: back to
+        # it), then the route just behind it (beside a door: to the front of the door)
+        behind = np.arange(along, max(along - 1.5, 0.0) - 1e-9, -AIM_STEP_M)
+        for s in list(back) + list(behind):
             point = self._point_at(float(s))
-            if self.planner.is_clear(self.position_px, point):
+            if self.planner.walk_is_clear(self.position_px, point):
                 return point
         return None
+
+    def _route_in_sight(self, along: float) -> bool:
+        """
+        Tell whether a stretch of the route just ahead can be walked to straight from here.
+
+        A traveller who walked past the door the route goes through stands near the
+        route (less than ``off_route_m``) with a wall between: steering them 'back to the
+        route' walks them into that wall (closed-loop trials, perfect localizer), so that
+        is off the route too.
+        """
+        ahead = np.arange(max(along - 0.5, 0.0), min(along + 4.0, self.route.length_m) + 1e-9,
+                          AIM_STEP_M)
+        points = np.array([self._point_at(float(s)) for s in ahead]).reshape(-1, 2)
+        return bool(self.planner.walks_clear(self.position_px, points).any())
 
     def _point_at(self, along_m: float) -> np.ndarray:
         """Return the route's point (pixels) ``along_m`` metres from its start."""
@@ -445,7 +501,29 @@ class Guidance:
 
     def _step(self, prompt: Prompt) -> Prompt:
         self._last_step = prompt
+        # the traveller starts walking when the sentence ends: from then on it counts
+        self._walk_from = None
+        self._walk_m = self._said_walk_m
+        self._walk_start_s = self._now + SECONDS_PER_WORD * len(prompt.text.split())
         return prompt
+
+    def _step_walked(self) -> bool:
+        """
+        Tell whether the traveller has walked the last step said (within ``STEP_DONE_M``).
+
+        A step shortened before a wall ends short of the leg's end: the traveller then
+        stands there until asking what next (the closed-loop trials: 10 s per step), so
+        the next step is said as soon as this one is walked.
+        """
+        if self._walk_m is None:
+            return False
+        if self._walk_from is None:
+            if self._now >= self._walk_start_s:
+                self._walk_from = self.position_px.copy()
+            return False
+        moved = float(np.linalg.norm(self.position_px - self._walk_from)) \
+            * self.planner.meters_per_pixel
+        return moved >= max(self._walk_m - STEP_DONE_M, 0.5 * self._walk_m)
 
     def _say(self, prompts: List[Prompt], now: float) -> List[Prompt]:
         """Drop prompts said with the same kind and text within ``repeat_interval_s``."""

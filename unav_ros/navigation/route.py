@@ -28,6 +28,8 @@ from unav_ros.navigation.waypoints import add_corner_waypoints
 
 LOG = logging.getLogger(__name__)
 JAMB_M = 0.1   # square_hit_m: hits this close to a wall's end do not count
+BODY_SIDE_M = 0.15   # body_hit_m: the side lines' offset from the walk's centre line
+SIDE_JAMB_M = 0.02   # body_hit_m: a side line's hits this close to a wall's end do not count
 
 
 @dataclass(frozen=True)
@@ -150,13 +152,57 @@ class RoutePlanner:
         return bool(self.index.is_clear(np.reshape(a_px, (1, 2)), np.reshape(b_px, (1, 2)),
                                         clearance=0.0)[0])
 
+    def walk_is_clear(self, a_px: Sequence[float], b_px: Sequence[float]) -> bool:
+        """
+        Tell whether a person can walk straight from ``a_px`` to ``b_px``.
+
+        The walk keeps ``BODY_SIDE_M`` from every wall (or, from a start nearer than that
+        to one, nearly the start's own distance): :meth:`is_clear` passes a line that
+        grazes a door jamb, which the traveller's body does not.
+        """
+        return bool(self.walks_clear(a_px, np.reshape(b_px, (1, 2)))[0])
+
+    def walks_clear(self, a_px: Sequence[float], points_px: np.ndarray) -> np.ndarray:
+        """Tell, for each of ``points_px`` (N, 2), whether :meth:`walk_is_clear` from a_px."""
+        c = BODY_SIDE_M / self.meters_per_pixel
+        index = self.clearance_index(c)
+        b = np.asarray(points_px, np.float64).reshape(-1, 2)
+        a = np.repeat(np.reshape(np.asarray(a_px, np.float64), (1, 2)), len(b), axis=0)
+        if not len(b):
+            return np.zeros(0, bool)
+        gap = min(c, 0.99 * float(index.min_distance(a[:1], a[:1])[0]))
+        return index.is_clear(a, b, clearance=max(gap, 0.0))
+
+    def body_hit_m(self, a_px: Sequence[float], heading_deg: float, length_m: float,
+                   min_angle_deg: float = 30.0) -> Optional[float]:
+        """
+        Return how far (m) a walk along a floor-plan heading goes before the body hits a wall.
+
+        None: no wall met squarely within ``length_m``. The walk's centre line (a wall's
+        last ``JAMB_M`` excepted) and two lines ``BODY_SIDE_M`` to either side (a wall's
+        last ``SIDE_JAMB_M`` excepted) are followed: a door jamb passed closer than about
+        13 cm to the body's centre is walked into, as the closed-loop traveller (radius
+        25 cm) walks into it.
+        """
+        h = math.radians(heading_deg)
+        u = np.array([math.cos(h), math.sin(h)])   # pixels: y down, headings clockwise
+        side = np.array([-u[1], u[0]]) * (BODY_SIDE_M / self.meters_per_pixel)
+        a = np.asarray(a_px, np.float64)
+        b = a + u * (length_m / self.meters_per_pixel)
+        hits = [self.square_hit_m(a, b, min_angle_deg)]
+        hits += [self.square_hit_m(a + k * side, b + k * side, min_angle_deg, SIDE_JAMB_M)
+                 for k in (-1.0, 1.0)]
+        hits = [h for h in hits if h is not None]
+        return min(hits) if hits else None
+
     def square_hit_m(self, a_px: Sequence[float], b_px: Sequence[float],
-                     min_angle_deg: float = 30.0) -> Optional[float]:
+                     min_angle_deg: float = 30.0, jamb_m: float = JAMB_M) -> Optional[float]:
         """
         Return how far (m) the walk ``a_px`` -> ``b_px`` goes before it meets a wall squarely.
 
         Only walls met at more than ``min_angle_deg`` count: one met at a glancing angle
-        is trailed (a cane user follows it), not walked into. None: no such wall.
+        is trailed (a cane user follows it), not walked into; nor does a wall's last
+        ``jamb_m``. None: no such wall.
         """
         seg = self.index.segments
         if not len(seg):
@@ -172,7 +218,7 @@ class RoutePlanner:
         length = float(np.linalg.norm(r))
         sin_angle = np.abs(denom) / np.maximum(length * np.linalg.norm(s, axis=1), 1e-12)
         # a wall's very end (a door jamb passed within 10 cm) is not walked into
-        end = JAMB_M / self.meters_per_pixel / np.maximum(np.linalg.norm(s, axis=1), 1e-12)
+        end = jamb_m / self.meters_per_pixel / np.maximum(np.linalg.norm(s, axis=1), 1e-12)
         hit = ok & (t >= 0) & (t <= 1) & (u > end) & (u < 1 - end) & \
             (sin_angle >= math.sin(math.radians(min_angle_deg)))
         if not hit.any():

@@ -26,6 +26,7 @@ from unav_ros.fileio import atomic_write_bytes
 
 DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'unav_ros'
 MAPS = ('full', 'quick')
+LOCALIZERS = ('nodes', 'model', 'perfect')
 MAX_DOMAIN_ID = 232   # the largest ROS_DOMAIN_ID with Fast DDS's default ports on Linux
 
 
@@ -42,6 +43,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="'full': the map `unav map build` makes by default (XFeat, a "
                              'view every 30 deg; about 13 min to build on two cores); '
                              "'quick': the ORB test map (about 2 min, much noisier fixes)")
+    parser.add_argument('--localizer', choices=LOCALIZERS, default='nodes',
+                        help="'nodes': the real speech, planner and localizer nodes, each "
+                             "frame rendered and localized (minutes per trial); 'model': "
+                             'guidance, tracker and speech queue in one process with a '
+                             'model of the localizer (trials/localizer_model.py; seconds '
+                             "per trial, for developing guidance); 'perfect': the same with "
+                             'every frame localized at the true pose (guidance alone)')
     parser.add_argument('--only', type=int, nargs='*', default=None,
                         help='run only these trial indices (of the --n drawn)')
     parser.add_argument('--deviations', type=float, default=0.25,
@@ -77,12 +85,14 @@ def prepare(cache: Path, seed: int, size: str, which: str):
 
 
 def run_batch(site, map_dir: Path, specs, out: Path, domain_id: int, settings,
-              echo=print, jobs: int = 1) -> Dict[str, Any]:
+              echo=print, jobs: int = 1, localizer: str = 'nodes') -> Dict[str, Any]:
     """
     Run the trials, drawing each and writing the batch files; return the summary.
 
     ``jobs`` trials run at once, each in its own ROS domain (``domain_id + k``) with its
     own three nodes; simulated time keeps their figures independent of the load.
+    ``localizer='model'``: in process, with the localizer model
+    (:mod:`unav_ros.trials.model_run`).
     """
     from concurrent.futures import ThreadPoolExecutor
 
@@ -100,7 +110,12 @@ def run_batch(site, map_dir: Path, specs, out: Path, domain_id: int, settings,
             echo(f'[trial] {spec.name}: to {spec.destination} ({spec.route_m} m)'
                  + (f', deviation {spec.deviation}' if spec.deviation else ''))
         domain = 1 + (domain_id - 1 + k % max(1, jobs)) % MAX_DOMAIN_ID
-        result = run_trial(site, map_dir, spec, out / spec.name, domain, settings)
+        if localizer in ('model', 'perfect'):
+            from unav_ros.trials.model_run import run_model_trial
+            result = run_model_trial(site, map_dir, spec, out / spec.name, settings,
+                                     perfect=localizer == 'perfect')
+        else:
+            result = run_trial(site, map_dir, spec, out / spec.name, domain, settings)
         dest = site.destination(spec.destination)
         with draw_lock:   # matplotlib's pyplot is not thread-safe
             png = draw_trial(result.to_dict(), site.floorplan_path, site.frame,
@@ -167,6 +182,7 @@ def run(args: argparse.Namespace) -> int:
                                 turn_spread_deg=args.turn_spread)
     settings = TrialSettings(speed=args.speed, latency_s=args.latency, traveller=traveller)
     summary = run_batch(site, Path(map_dir), specs, out, args.domain_id, settings,
-                        echo=lambda text: print(text, flush=True), jobs=args.jobs)
+                        echo=lambda text: print(text, flush=True), jobs=args.jobs,
+                        localizer=args.localizer)
     print(f'[trial] results: {out} (trials.csv, summary.json, index.html)')
     return 0 if summary.get('unknown_sentences', 0) == 0 else 1

@@ -221,6 +221,7 @@ class TrialRun:
         self.frames = self.localized = 0
         self.node_ms: List[float] = []
         self.unknown: List[str] = []
+        self._last_moved_s, self._last_xy = 0.0, (self.traveller.x_m, self.traveller.y_m)
 
     # --- the world -------------------------------------------------------------------
 
@@ -297,7 +298,6 @@ class TrialRun:
         cfg = self.settings
         next_frame = 0.0
         held: List[tuple] = []   # (release_s, kind, message)
-        last_moved_s, last_xy = 0.0, (self.traveller.x_m, self.traveller.y_m)
         while True:
             step_started = time.monotonic()
             if any(n.returncode is not None for n in self.nodes):
@@ -327,19 +327,27 @@ class TrialRun:
                 return 'failed' if self.traveller.failed else 'arrived'
             if self.traveller.wants_to_ask(self.t, listening=bool(self.heard_queue)):
                 graph.say(graph.command_pub, json.dumps({'command': 'next'}))
-            self.traveller.step(cfg.dt_s, self.t)
-            xy = (self.traveller.x_m, self.traveller.y_m)
-            if math.dist(xy, last_xy) > 0.05 or self.traveller.mode == WALK:
-                last_moved_s, last_xy = self.t, xy
-            if self.t - last_moved_s > cfg.stuck_s:
-                return 'stuck'
-            if self.t >= limit:
-                return 'timeout'
-            self.t = round(self.t + cfg.dt_s, 6)
+            end = self._advance(limit)
+            if end is not None:
+                return end
             graph.publish_clock(self.t)
             spare = cfg.dt_s / cfg.speed - (time.monotonic() - step_started)
             if spare > 0:
                 time.sleep(spare)
+
+    def _advance(self, limit: float) -> Optional[str]:
+        """Move the traveller for one step, then the clock; return how the trial ended, if."""
+        cfg = self.settings
+        self.traveller.step(cfg.dt_s, self.t)
+        xy = (self.traveller.x_m, self.traveller.y_m)
+        if math.dist(xy, self._last_xy) > 0.05 or self.traveller.mode == WALK:
+            self._last_moved_s, self._last_xy = self.t, xy
+        if self.t - self._last_moved_s > cfg.stuck_s:
+            return 'stuck'
+        if self.t >= limit:
+            return 'timeout'
+        self.t = round(self.t + cfg.dt_s, 6)
+        return None
 
     def _await_status(self, graph: _Graph, stamp_s: float) -> Optional[Dict[str, Any]]:
         """Wait (real time; the simulated clock stands) for the localizer's answer."""
@@ -362,12 +370,17 @@ class TrialRun:
     def _release_pose(self, graph: _Graph, pose) -> None:
         graph.pose_pub.publish(pose)
         p, q = pose.pose.pose.position, pose.pose.pose.orientation
-        heading = yaw_to_heading(quaternion_to_yaw(q.x, q.y, q.z, q.w))
         cov = pose.pose.covariance
-        self.fixes.append([round(self.t, 3), round(_stamp_s(pose.header.stamp), 3),
-                           round(p.x, 3), round(p.y, 3), round(heading, 1),
-                           round(math.sqrt(max(cov[0], cov[7], 0.0)), 3),
-                           round(math.degrees(math.sqrt(max(cov[35], 0.0))), 1)])
+        self._record_pose(_stamp_s(pose.header.stamp), p.x, p.y,
+                          yaw_to_heading(quaternion_to_yaw(q.x, q.y, q.z, q.w)),
+                          math.sqrt(max(cov[0], cov[7], 0.0)),
+                          math.degrees(math.sqrt(max(cov[35], 0.0))))
+
+    def _record_pose(self, stamp_s: float, x_m: float, y_m: float, heading_deg: float,
+                     sigma_m: float, sigma_deg: float) -> None:
+        """Record a pose released to the planner now (``fixes`` of the result)."""
+        self.fixes.append([round(self.t, 3), round(stamp_s, 3), round(x_m, 3), round(y_m, 3),
+                           round(heading_deg, 1), round(sigma_m, 3), round(sigma_deg, 1)])
         self.localized += 1
         if self.first_fix_s is None:
             self.first_fix_s = self.t
@@ -379,7 +392,11 @@ class TrialRun:
             if msg.poses:
                 pts = self.frame.m_to_px([[p.position.x, p.position.y] for p in msg.poses])
             self.routes.append((self.t, pts))
-        for spoken in graph.take('spoken'):
+        self._hear(graph.take('spoken'))
+
+    def _hear(self, spoken_items: List[Dict[str, Any]]) -> None:
+        """Judge ``unav/spoken`` items as they start; pass the ended ones to the traveller."""
+        for spoken in spoken_items:
             start = float(spoken.get('stamp', self.t))
             end = start + float(spoken.get('duration_s', 0.0))
             text = str(spoken.get('text', ''))

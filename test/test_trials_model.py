@@ -1,0 +1,56 @@
+"""The in-process trial with a localizer model: its model, and a trial that arrives."""
+
+import math
+
+import numpy as np
+
+from unav_ros.navigation.map_planner import load_map_planner
+from unav_ros.sim import load_site
+from unav_ros.trials.grammar import parse
+from unav_ros.trials.localizer_model import BANDS, LocalizerModel, PERFECT, view_depth_m
+from unav_ros.trials.model_run import default_params_file, node_parameters, run_model_trial
+from unav_ros.trials.scenario import make_trials
+
+ROOM = np.array([[(0, 0), (4, 0)], [(4, 0), (4, 3)], [(4, 3), (0, 3)], [(0, 3), (0, 0)]],
+                float)
+
+
+def test_view_depth_follows_floor_plan_headings():
+    # heading 0 = +x; floor-plan headings turn clockwise, so 90 looks to -y (south)
+    assert math.isclose(view_depth_m(ROOM, 1.0, 1.0, 0.0), 3.0)
+    assert math.isclose(view_depth_m(ROOM, 1.0, 1.0, 90.0), 1.0)
+    assert math.isclose(view_depth_m(ROOM, 1.0, 1.0, 270.0), 2.0)
+    assert view_depth_m(ROOM[:1], 1.0, 1.0, 270.0) == math.inf
+
+
+def test_model_answers_rarely_facing_a_wall_and_precisely_in_the_open():
+    model = LocalizerModel(ROOM, np.random.default_rng(0))
+    near = [model.localize(3.7, 1.5, 0.0) for _ in range(400)]      # wall 0.3 m ahead
+    far = [model.localize(0.5, 1.5, 0.0) for _ in range(400)]       # wall 3.5 m ahead
+    assert sum(f is not None for f in near) / 400 < 0.15
+    assert sum(f is not None for f in far) / 400 > 0.95
+    errors = [math.hypot(f[0] - 0.5, f[1] - 1.5) for f in far if f is not None]
+    assert np.median(errors) < 0.1
+    assert model.band(0.3) is BANDS[0] and model.band(10.0) is BANDS[-1]
+    perfect = LocalizerModel(ROOM, np.random.default_rng(0), PERFECT, sigma_yaw_deg=0.0)
+    assert perfect.localize(3.7, 1.5, 10.0) == (3.7, 1.5, 10.0)
+
+
+def test_model_trial_uses_the_shipped_parameters_and_arrives(small_site, small_map, tmp_path):
+    params = node_parameters(default_params_file(), 'planner_node')
+    assert params['units'] == 'feet' and params['arrival_radius_m'] > 0
+    site = load_site(small_site)
+    planner = load_map_planner(small_map).planner
+    specs = make_trials(site, planner, 0, 12, deviation_share=0.0)
+    spec = min(specs, key=lambda s: s.route_m)
+    result = run_model_trial(site, small_map, spec, tmp_path / 'trial', perfect=True)
+    m = result.metrics
+    assert m['localizer'] == 'perfect' and m['unknown_sentences'] == 0
+    assert m['success'], [u.text for u in result.utterances]
+    assert m['final_distance_m'] <= 2.0 and m['collisions'] == 0
+    assert (tmp_path / 'trial' / 'trial.json').exists()
+    # speech as speech_node speaks: one sentence at a time, each one understood
+    for a, b in zip(result.utterances, result.utterances[1:]):
+        assert b.start_s >= a.end_s - 1e-6
+    assert all(parse(u.text) for u in result.utterances)
+    assert result.routes and result.fixes
