@@ -131,8 +131,8 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # the branch's mouth
         'Walk straight ahead 11 feet',
         # the turn is said within turn_radius_m (0.75 m) of the corner: this walker is
-        # there already facing south, so the step is straight ahead
-        'Walk straight ahead 26 feet',
+        # there already facing south, so the step is straight ahead, to the room 9 m away
+        'Walk straight ahead 30 feet',
         "!You have arrived at Room 101, on your left at 9 o'clock",
     ]
     assert g.replans == 2

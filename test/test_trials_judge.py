@@ -56,6 +56,9 @@ def test_false_wrong_way_and_off_route_are_flagged(judge):
     assert _judge(judge, wording.off_route(step), 100, 22, 10.0, ROUTE_PX).wrong
     back = wording.wrong_way(wording.turn_then_walk(6, 6.0))
     assert not _judge(judge, back, 100, 20, 180.0, ROUTE_PX).wrong   # truly walking back
+    # 1.25 m from the route, heading along it, but behind the corridor's wall: off it
+    assert _judge(judge, wording.off_route(step), 150, 35, 0.0, ROUTE_PX).wrong
+    assert not _judge(judge, wording.off_route(step), 150, 45, 0.0, ROUTE_PX).wrong
 
 
 def test_arrival_look_ahead_and_failing_sentences(judge):

@@ -34,6 +34,8 @@ AIM_STEP_M = 0.25   # route points tried, back from a leg's end, when its end is
 SAFE_MARGIN_M = 0.5   # a spoken step ends this far before the wall it points at
 MIN_STEP_M = 0.5      # the shortest step said
 STEP_DONE_M = 0.3     # a step is walked when the traveller is this close to its length
+STILL_M = 0.1         # and has moved less than this since the previous pose
+NEAR_DEG = 40.0       # a step's clock hour is this close to the wanted direction (or walled)
 SECONDS_PER_WORD = 0.45   # a spoken sentence's length (espeak-ng at 160 wpm: 0.375) + latency
 
 IDLE, WAITING, NAVIGATING, ARRIVED = 'idle', 'waiting', 'navigating', 'arrived'
@@ -127,6 +129,9 @@ class Guidance:
         self._walk_m: Optional[float] = None   # and how far it said to walk
         self._walk_start_s = math.inf   # when that sentence is likely to have been heard
         self._now = -math.inf   # the time of the latest input
+        self._previous_px: Optional[np.ndarray] = None   # the pose before the latest
+        self._blocked = False    # the last step worded: its direction is walled off
+        self._at_corner = False  # the last step worded: a turn said short of its corner
 
     # --- requests ------------------------------------------------------------------------
 
@@ -215,6 +220,7 @@ class Guidance:
             self.imprecise += 1
             return self._lost_after(self.imprecise, now)
         self.imprecise = 0
+        self._previous_px = self.position_px
         self.position_px = np.array([x_px, y_px], dtype=np.float64)
         self.heading_deg = float(heading_deg)
         self.failures = 0
@@ -333,9 +339,13 @@ class Guidance:
             # turned): a new direction now would be said from a heading about to change
             return []
         if reached > self._leg:
+            text = self._step_text(reached, along)
+            if self._blocked and self._at_corner:
+                # the turn cannot be walked from here, short of its corner: say it there
+                return []
             self._step_along = along
             self._leg = reached
-            return [self._step(Prompt(self._step_text(reached, along)))]
+            return [self._step(Prompt(text))]
         k = self._leg + 1
         if k < len(self.legs) and k not in self._look_ahead_said and \
                 self.legs[k - 1].length_m > cfg.look_ahead_m + cfg.turn_radius_m and \
@@ -350,14 +360,19 @@ class Guidance:
         """
         Say leg ``k`` from the traveller's heading: 'turn to H o'clock, then walk N'.
 
-        Before the leg's start (a turn said just before its corner) the direction is
-        the leg's own. On the leg, it is the direction from the traveller to the leg's
-        end where that walk is clear, so a traveller beside the leg (past a door, off
-        the corridor's centre) is steered back to it rather than alongside it.
+        Just before the leg's start (a turn said within ``turn_radius_m`` of its corner)
+        the direction is the leg's own. Elsewhere it is the direction from the traveller
+        to the leg's end where that walk is clear, so a traveller beside the leg (past a
+        door, off the corridor's centre) or still short of its corner is steered back to
+        it rather than alongside it.
         """
         leg = self.legs[k]
         heading, walk = leg.heading_deg, max(leg.end_m - max(along, leg.start_m), 0.0)
-        aim = self._aim(leg, along) if along >= leg.start_m else None
+        corner_m = float(np.linalg.norm(np.asarray(leg.start_px) - self.position_px)) \
+            * self.planner.meters_per_pixel
+        at_corner = along < leg.start_m and corner_m <= self.config.turn_radius_m
+        self._at_corner = at_corner
+        aim = None if at_corner else self._aim(leg, along)
         if aim is not None:
             d_m = float(np.linalg.norm(aim - self.position_px)) * self.planner.meters_per_pixel
             if d_m > 1e-6:
@@ -371,39 +386,43 @@ class Guidance:
         Return the clock hour and distance to say for a walk along ``heading_deg``.
 
         The clock hour rounds the direction to 30 degrees: over 5 m that is 2.6 m to the
-        side, into the wall beside a door (closed-loop trials: 10 collisions in 3 trials
-        with poses 0.1 m off). The walk along each hour within 45 degrees of the wanted
-        heading is followed with the traveller's body (:meth:`RoutePlanner.body_hit_m`):
-        it ends ``SAFE_MARGIN_M`` before the first wall met squarely, and the hour that
-        gets farthest towards the wanted heading is said (the nearest hour when none
-        walks ``MIN_STEP_M``). A traveller standing at a wall was otherwise told the
-        rounded hour into it again and again (the closed-loop trials with a perfect
-        localizer: 165 collisions in 40 trials).
+        side, into the wall beside a door. Each hour's walk is followed with the
+        traveller's body (:meth:`RoutePlanner.body_hit_m`) and ends ``SAFE_MARGIN_M``
+        before the first wall it meets squarely; an hour within ``NEAR_DEG`` of the
+        wanted heading whose walk ends where the wanted point can still be walked to is
+        said, the one that gets nearest to it. None such (``_blocked``): the traveller
+        is cornered, and the hour of any other direction that gets nearer is said (a
+        step along the wall), else the nearest hour for ``MIN_STEP_M``. In the closed-
+        loop trials with a perfect localizer the rounded hour alone walked 165 times
+        into a wall in 40 trials, again and again from where the traveller stood.
         """
         rel = wrap_deg(heading_deg - self.heading_deg)
         nearest = relative_hour(self.heading_deg, heading_deg)
-        if self.position_px is None:
+        self._blocked = False   # True: no hour within 45 deg of the wanted one can be walked
+        origin = self.position_px
+        if origin is None:
             return nearest, walk_m
         mpp = self.planner.meters_per_pixel
         h = math.radians(heading_deg)
-        aim = self.position_px + np.array([math.cos(h), math.sin(h)]) * (walk_m / mpp)
+        aim = origin + np.array([math.cos(h), math.sin(h)]) * (walk_m / mpp)
         near, far = [], []   # (gain, -off, hour, length): within 45 deg / any other hour
         for k in range(-5, 7):
             off = abs(wrap_deg(k * 30.0 - rel))
-            length = walk_m * max(math.cos(math.radians(off)), 0.0) if off <= 45.0 \
+            length = walk_m * max(math.cos(math.radians(off)), 0.0) if off <= NEAR_DEG \
                 else min(walk_m, 1.0)
             said = self.heading_deg + k * 30.0
-            hit = self.planner.body_hit_m(self.position_px, said, length + SAFE_MARGIN_M)
+            hit = self.planner.body_hit_m(origin, said, length + SAFE_MARGIN_M)
             if hit is not None:
                 length = min(length, hit - SAFE_MARGIN_M)
             if length < min(MIN_STEP_M, walk_m):
                 continue
             u = np.array([math.cos(math.radians(said)), math.sin(math.radians(said))])
-            end = self.position_px + u * (length / mpp)
+            end = origin + u * (length / mpp)
             if walk_m - length > 1e-6 and not self.planner.walk_is_clear(end, aim):
                 continue   # e.g. along the wall past the door the route goes through
             gain = walk_m - float(np.linalg.norm(aim - end)) * mpp
-            (near if off <= 45.0 else far).append((round(gain, 3), -off, k % 12 or 12, length))
+            (near if off <= NEAR_DEG else far).append((round(gain, 3), -off, k % 12 or 12, length))
+        self._blocked = not near
         if near:
             return max(near)[2:]
         ahead = [c for c in far if c[0] > 0]
@@ -521,9 +540,12 @@ class Guidance:
             if self._now >= self._walk_start_s:
                 self._walk_from = self.position_px.copy()
             return False
-        moved = float(np.linalg.norm(self.position_px - self._walk_from)) \
-            * self.planner.meters_per_pixel
-        return moved >= max(self._walk_m - STEP_DONE_M, 0.5 * self._walk_m)
+        mpp = self.planner.meters_per_pixel
+        moved = float(np.linalg.norm(self.position_px - self._walk_from)) * mpp
+        # and stands there: a pose of a traveller still walking is already behind them
+        still = self._previous_px is not None and \
+            float(np.linalg.norm(self.position_px - self._previous_px)) * mpp < STILL_M
+        return still and moved >= max(self._walk_m - STEP_DONE_M, 0.5 * self._walk_m)
 
     def _say(self, prompts: List[Prompt], now: float) -> List[Prompt]:
         """Drop prompts said with the same kind and text within ``repeat_interval_s``."""

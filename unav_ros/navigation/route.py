@@ -192,6 +192,13 @@ class RoutePlanner:
         hits = [self.square_hit_m(a, b, min_angle_deg)]
         hits += [self.square_hit_m(a + k * side, b + k * side, min_angle_deg, SIDE_JAMB_M)
                  for k in (-1.0, 1.0)]
+        # a wall's end met head-on (walking along the wall's own line, into its end face)
+        ends = self.index.segments.reshape(-1, 2) - a
+        along = ends @ u * self.meters_per_pixel
+        across = np.abs(ends @ np.array([-u[1], u[0]])) * self.meters_per_pixel
+        ahead = (along > 0) & (along <= length_m) & (across < BODY_SIDE_M - SIDE_JAMB_M)
+        if ahead.any():
+            hits.append(float(along[ahead].min()))
         hits = [h for h in hits if h is not None]
         return min(hits) if hits else None
 

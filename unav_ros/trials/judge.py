@@ -79,6 +79,16 @@ def _project(points_px: np.ndarray, p: np.ndarray) -> Tuple[float, float, float]
     return along, float(d[i]), heading_between_deg(pts[i], pts[i + 1])
 
 
+def _nearest(points_px: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Return the point of a polyline (px) nearest to p."""
+    pts = np.asarray(points_px, np.float64)
+    a, ab = pts[:-1], np.diff(pts, axis=0)
+    t = np.clip(np.einsum('ij,ij->i', p - a, ab) /
+                np.maximum(np.einsum('ij,ij->i', ab, ab), 1e-18), 0.0, 1.0)
+    q = a + t[:, None] * ab
+    return q[int(np.argmin(np.linalg.norm(q - p, axis=1)))]
+
+
 class Judge:
     """Judges sentences with the map's planner and the true destination."""
 
@@ -128,10 +138,13 @@ class Judge:
                            if d > cfg.arrival_m else '')
         if heard.kind in REPLAN_KINDS and previous_route_px is not None and \
                 len(previous_route_px) >= 2:
-            _, off_px, seg_heading = _project(previous_route_px,
-                                              np.array([pose.x_px, pose.y_px]))
+            here = np.array([pose.x_px, pose.y_px])
+            _, off_px, seg_heading = _project(previous_route_px, here)
             along = heading_difference_deg(pose.heading_deg, seg_heading)
-            if off_px * self.mpp <= cfg.on_route_m and along <= cfg.angle_tol_deg:
+            # on the route: near it, heading along it, and with no wall between (a
+            # traveller who walked past the door the route goes through is off it)
+            if off_px * self.mpp <= cfg.on_route_m and along <= cfg.angle_tol_deg and \
+                    self.planner.is_clear(here, _nearest(previous_route_px, here)):
                 return Verdict(True, True, f'{heard.kind} said {off_px * self.mpp:.1f} m from '
                                f'the route, heading {along:.0f} deg from it')
         if heard.has_step:
