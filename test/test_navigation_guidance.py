@@ -412,3 +412,21 @@ def test_walked_past_the_door_with_the_route_behind_the_wall_is_off_the_route():
     replan = next(text for text in said if 'off the route' in text)
     assert 'Turn around' in replan or "o'clock" in replan
     assert g.route.points_px[:, 0].min() <= px(5.0, 0)[0]
+
+
+def test_the_next_step_follows_a_walked_step_once_the_traveller_stands(planner):
+    """A step shortened before a wall is followed by the next once walked, without asking."""
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1))
+    g.update_pose(*px(3.0, 0.7), 80.0, 0.0)       # facing the south wall, 0.3 m from it
+    [start] = g.set_destination('Room 101', 0.0)
+    # 8 o'clock: 120 deg left, heading 320; 1 m, not the leg's 11 m (walls ahead and beside)
+    assert start.text.endswith("Turn left to 8 o'clock, then walk 3 feet"), start.text
+    h = np.radians(320.0)
+    step = np.array([np.cos(h), np.sin(h)]) * 1.0 / MPP   # the step, in pixels
+    here = np.array(px(3.0, 0.7), float)
+    assert g.update_pose(*here, 80.0, 1.0) == []           # the sentence is still being said
+    assert g.update_pose(*here, 320.0, 7.0) == []          # heard and turned: it walks now
+    assert g.update_pose(*(here + 0.5 * step), 320.0, 7.5) == []   # half way
+    assert g.update_pose(*(here + step), 320.0, 8.0) == []  # at its end, but still moving
+    [nxt] = g.update_pose(*(here + step), 320.0, 8.5)      # standing there: the next step
+    assert nxt.kind == 'step' and 'walk' in nxt.text.lower(), nxt

@@ -435,23 +435,20 @@ class Guidance:
         Return the farthest point of the route on this leg that the traveller can walk to.
 
         The leg's end when the straight walk there is clear; else the farthest route
-        point before it (every 0.25 m back to 0.5 m ahead of the traveller) with a clear
-        walk. A traveller beside the leg, whose line to the leg's end crosses a wall, is
-        so steered back to the route instead of along a heading into the wall (a
+        point before it (every 0.25 m back to 0.5 m ahead of the traveller), then the
+        route's point nearest to the traveller (walked past a corner: back to it), then
+        the route just behind that (beside a door: to the front of the door), each
+        walked to with the body's clearance (:meth:`RoutePlanner.walk_is_clear`).
+        A traveller beside the leg, whose line to the leg's end crosses a wall, is so
+        steered back to the route instead of along a heading into the wall (a
         closed-loop trial walked into the same wall four times). None: nothing in sight.
         """
-        end = np.asarray(leg.end_px, dtype=np.float64)
-        if self.planner.walk_is_clear(self.position_px, end):
-            return end
         back = np.arange(leg.end_m - AIM_STEP_M, along + 0.5 - 1e-9, -AIM_STEP_M)
-        # then the route's point nearest to the traveller (walked past the corner: back to
-        # it), then the route just behind it (beside a door: to the front of the door)
         behind = np.arange(along, max(along - 1.5, 0.0) - 1e-9, -AIM_STEP_M)
-        for s in list(back) + list(behind):
-            point = self._point_at(float(s))
-            if self.planner.walk_is_clear(self.position_px, point):
-                return point
-        return None
+        points = np.array([np.asarray(leg.end_px, np.float64)] +
+                          [self._point_at(float(s)) for s in list(back) + list(behind)])
+        clear = self.planner.walks_clear(self.position_px, points)
+        return points[int(np.argmax(clear))] if clear.any() else None
 
     def _route_in_sight(self, along: float) -> bool:
         """

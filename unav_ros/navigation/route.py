@@ -152,19 +152,21 @@ class RoutePlanner:
         return bool(self.index.is_clear(np.reshape(a_px, (1, 2)), np.reshape(b_px, (1, 2)),
                                         clearance=0.0)[0])
 
-    def walk_is_clear(self, a_px: Sequence[float], b_px: Sequence[float]) -> bool:
+    def walk_is_clear(self, a_px: Sequence[float], b_px: Sequence[float],
+                      clearance_m: float = BODY_SIDE_M) -> bool:
         """
         Tell whether a person can walk straight from ``a_px`` to ``b_px``.
 
-        The walk keeps ``BODY_SIDE_M`` from every wall (or, from a start nearer than that
+        The walk keeps ``clearance_m`` from every wall (or, from a start nearer than that
         to one, nearly the start's own distance): :meth:`is_clear` passes a line that
         grazes a door jamb, which the traveller's body does not.
         """
-        return bool(self.walks_clear(a_px, np.reshape(b_px, (1, 2)))[0])
+        return bool(self.walks_clear(a_px, np.reshape(b_px, (1, 2)), clearance_m)[0])
 
-    def walks_clear(self, a_px: Sequence[float], points_px: np.ndarray) -> np.ndarray:
+    def walks_clear(self, a_px: Sequence[float], points_px: np.ndarray,
+                    clearance_m: float = BODY_SIDE_M) -> np.ndarray:
         """Tell, for each of ``points_px`` (N, 2), whether :meth:`walk_is_clear` from a_px."""
-        c = BODY_SIDE_M / self.meters_per_pixel
+        c = clearance_m / self.meters_per_pixel
         index = self.clearance_index(c)
         b = np.asarray(points_px, np.float64).reshape(-1, 2)
         a = np.repeat(np.reshape(np.asarray(a_px, np.float64), (1, 2)), len(b), axis=0)
