@@ -43,4 +43,7 @@ def test_a_short_trial_arrives_through_the_real_nodes(small_site, accuracy_map, 
     assert [p.read_text() for p in spoken] == heard
     saved = json.loads((tmp_path / 'trial' / 'trial.json').read_text())
     assert saved['metrics'] == json.loads(json.dumps(m))
+    # the raw per-frame fixes (unav/fix) are kept beside the tracked poses the planner got
+    assert len(saved['raw_fixes']) >= m['fixes']
+    assert all(len(f) == 5 and f[4] > 0 for f in saved['raw_fixes'])
     assert len(saved['path']) > 10 and saved['routes']

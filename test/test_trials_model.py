@@ -53,4 +53,4 @@ def test_model_trial_uses_the_shipped_parameters_and_arrives(small_site, small_m
     for a, b in zip(result.utterances, result.utterances[1:]):
         assert b.start_s >= a.end_s - 1e-6
     assert all(parse(u.text) for u in result.utterances)
-    assert result.routes and result.fixes
+    assert result.routes and result.fixes and len(result.raw_fixes) >= len(result.fixes)

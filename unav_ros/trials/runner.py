@@ -94,13 +94,14 @@ class TrialResult:
     collisions: List[Dict[str, Any]]
     episodes: List[Dict[str, Any]]
     files: Dict[str, str] = field(default_factory=dict)
+    raw_fixes: List[List[float]] = field(default_factory=list)   # unav/fix: stamp, x, y, h, sigma
 
     def to_dict(self) -> Dict[str, Any]:
         """Plain-JSON form (what ``trial.json`` holds)."""
         return {'spec': self.spec.to_dict(), 'end': self.end, 'metrics': self.metrics,
                 'utterances': [asdict(u) for u in self.utterances], 'path': self.path,
-                'fixes': self.fixes, 'routes': self.routes, 'collisions': self.collisions,
-                'episodes': self.episodes, 'files': self.files}
+                'fixes': self.fixes, 'raw_fixes': self.raw_fixes, 'routes': self.routes,
+                'collisions': self.collisions, 'episodes': self.episodes, 'files': self.files}
 
 
 class _Graph:
@@ -128,10 +129,13 @@ class _Graph:
         self.destination_pub = node.create_publisher(String, 'unav/destination', reliable)
         self.command_pub = node.create_publisher(String, 'unav/command', reliable)
         self.poses: List[Any] = []
+        self.raw: List[Any] = []
         self.statuses: List[Dict[str, Any]] = []
         self.spoken: List[Dict[str, Any]] = []
         self.routes: List[Any] = []
         node.create_subscription(PoseWithCovarianceStamped, 'trial/pose', self._add(self.poses),
+                                 reliable)
+        node.create_subscription(PoseWithCovarianceStamped, 'unav/fix', self._add(self.raw),
                                  reliable)
         node.create_subscription(String, 'trial/status', self._on_status, reliable)
         node.create_subscription(String, 'unav/spoken', self._on_spoken, reliable)
@@ -215,6 +219,7 @@ class TrialRun:
         self.utterances: List[Utterance] = []
         self.heard_queue: List[tuple] = []  # (end_s, Heard)
         self.fixes: List[List[float]] = []
+        self.raw_fixes: List[List[float]] = []   # frame stamp, x_m, y_m, heading, sigma m
         self.routes: List[tuple] = []   # (t, points px or None)
         self.first_fix_s: Optional[float] = None
         self.arrived_s: Optional[float] = None
@@ -308,6 +313,8 @@ class TrialRun:
                 graph.image_pub.publish(msg)
                 self.frames += 1
                 status = self._await_status(graph, stamp_s)
+                for fix in graph.take('raw'):
+                    self._record_raw(fix)
                 for pose in graph.take('poses'):
                     held.append((_stamp_s(pose.header.stamp) + cfg.latency_s, 'pose', pose))
                 if status is not None:
@@ -375,6 +382,15 @@ class TrialRun:
                           yaw_to_heading(quaternion_to_yaw(q.x, q.y, q.z, q.w)),
                           math.sqrt(max(cov[0], cov[7], 0.0)),
                           math.degrees(math.sqrt(max(cov[35], 0.0))))
+
+    def _record_raw(self, fix) -> None:
+        """Record a raw per-frame fix (``unav/fix``), before the tracker judged it."""
+        p, q = fix.pose.pose.position, fix.pose.pose.orientation
+        cov = fix.pose.covariance
+        self.raw_fixes.append([round(_stamp_s(fix.header.stamp), 3), round(p.x, 3),
+                               round(p.y, 3),
+                               round(yaw_to_heading(quaternion_to_yaw(q.x, q.y, q.z, q.w)), 1),
+                               round(math.sqrt(max(cov[0], cov[7], 0.0)), 3)])
 
     def _record_pose(self, stamp_s: float, x_m: float, y_m: float, heading_deg: float,
                      sigma_m: float, sigma_deg: float) -> None:
@@ -473,7 +489,8 @@ class TrialRun:
             self.fixes,
             [[[round(float(v), 1) for v in p] for p in pts] if pts is not None else []
              for _, pts in self.routes],
-            [asdict(c) for c in tr.collisions], [asdict(e) for e in episodes])
+            [asdict(c) for c in tr.collisions], [asdict(e) for e in episodes],
+            raw_fixes=self.raw_fixes)
 
 
 def run_trial(site, map_dir: Path, spec: TrialSpec, out_dir: Path, domain_id: int,
