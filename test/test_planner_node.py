@@ -98,7 +98,9 @@ def test_planner_node_guides_to_a_destination(t_map, tmp_path, ros_domain, ros_c
         '!I cannot see where you are. Please turn slowly.',
         'Walk straight ahead 40 feet',             # {"command": "next"}
         'In 11 feet, turn right',
-        "Turn right to 3 o'clock, then walk 27 feet",
+        # said at x = 14, 1 m before the corner: 3 o'clock would walk along the branch's
+        # west wall from its corner, which the body meets; 2 o'clock walks into the branch
+        "Turn right to 2 o'clock, then walk 11 feet",
         "!You have arrived at Room 101, on your left at 9 o'clock",
     ]
 
