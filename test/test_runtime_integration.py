@@ -98,7 +98,12 @@ def test_four_nodes_guide_the_walk(small_site, small_map, tmp_path, ros_domain, 
                                         for p in wav.glob('*.txt')), 40)
         assert all(n.returncode is None for n in (speech, planner, localizer)), logs()
 
-    assert len(frames) > 0.8 * len(rows)  # the images arrived (sensor-data QoS + profile)
+    # the images arrived (sensor-data QoS + profile) once this observer was discovered:
+    # on a loaded machine the camera may publish its first frames before that (a CI run
+    # lost the first 27 of 122 and every one after)
+    first = min(rows.index(row) for row in frames.values()) if frames else len(rows)
+    assert first <= 0.3 * len(rows), first
+    assert len(frames) > 0.8 * (len(rows) - first), (len(frames), first, len(rows))
     # poses: stamped with their image's stamp, in REP-103 metres, near the truth
     errors = []
     known = [pose for pose in poses if _stamp(pose) in frames]
