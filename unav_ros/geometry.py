@@ -45,6 +45,12 @@ def yaw_to_heading(yaw: float) -> float:
     return normalize_heading_deg(-math.degrees(yaw))
 
 
+def heading_unit_px(heading_deg: float) -> np.ndarray:
+    """Return the unit vector ``(x_px, y_px)`` of a floor-plan heading (y down, clockwise)."""
+    h = math.radians(heading_deg)
+    return np.array([math.cos(h), math.sin(h)])
+
+
 def heading_difference_deg(a_deg: float, b_deg: float) -> float:
     """Absolute smallest angle between two headings, in degrees [0, 180]."""
     return abs(wrap_deg(a_deg - b_deg))

@@ -22,7 +22,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from unav_ros.geometry import wrap_deg
+from unav_ros.geometry import heading_unit_px, wrap_deg
 from unav_ros.navigation import wording
 from unav_ros.navigation.instructions import (arrival_sentence, heading_between_deg, Leg,
                                               relative_hour, route_legs)
@@ -83,6 +83,15 @@ class GuidanceConfig:
 
 
 @dataclass(frozen=True)
+class _Step:
+    """A step worded for the traveller: its text and the walk it says."""
+
+    text: str
+    walk_m: float
+    hold: bool = False   # a turn short of its corner that cannot be walked from here
+
+
+@dataclass(frozen=True)
 class Prompt:
     """A sentence to speak; urgent ones interrupt (``message`` carries the '!' prefix)."""
 
@@ -124,14 +133,11 @@ class Guidance:
         self._start_poses: List[np.ndarray] = []  # the latest poses while waiting to start
         self._astray = 0   # poses in a row off the route or walking back along it
         self._step_along = 0.0   # progress when the last step was said
-        self._said_walk_m: Optional[float] = None   # the walk of the last step worded
         self._walk_from: Optional[np.ndarray] = None   # where the last step was said
         self._walk_m: Optional[float] = None   # and how far it said to walk
         self._walk_start_s = math.inf   # when that sentence is likely to have been heard
         self._now = -math.inf   # the time of the latest input
         self._previous_px: Optional[np.ndarray] = None   # the pose before the latest
-        self._blocked = False    # the last step worded: its direction is walled off
-        self._at_corner = False  # the last step worded: a turn said short of its corner
 
     # --- requests ------------------------------------------------------------------------
 
@@ -176,7 +182,7 @@ class Guidance:
                 self._leg + 1 < len(self.legs):
             self._leg += 1   # at the end of this leg: the next one is what to do now
             self._step_along = self.progress_m
-        return [self._step(Prompt(self._step_text(self._leg, self.progress_m)))]
+        return [self._step(self._word_step(self._leg, self.progress_m))]
 
     def repeat(self, now: float) -> List[Prompt]:
         """Say the last step again (never rate-limited)."""
@@ -234,8 +240,8 @@ class Guidance:
         if self._lost_said and self.state == NAVIGATING and not prompts:
             # found again after 'turn slowly': say what to do from the new heading now,
             # rather than leave the traveller turning until they ask
-            prompts = self._say([self._step(Prompt(self._step_text(self._leg,
-                                                                   self.progress_m)))], now)
+            prompts = self._say([self._step(self._word_step(self._leg, self.progress_m))],
+                                now)
         self._lost_said = False
         return prompts
 
@@ -287,21 +293,22 @@ class Guidance:
         self.state = NAVIGATING
         if not self.legs or self._remaining_m() <= self.config.arrival_radius_m:
             return self._arrive(now)
-        first = self._step_text(0, 0.0)
+        first = self._word_step(0, 0.0)
         if len(self.legs) > 1 and self.legs[0].length_m < 2.0 * self.config.turn_radius_m and \
                 self.planner.is_clear(self.position_px, self.legs[1].end_px):
             # a first leg of a step or two would be followed at once by the next turn,
             # said from a heading the traveller no longer has: go for the next leg's end
             self._leg = 1
-            first = self._step_text(1, self.legs[1].start_m)
+            first = self._word_step(1, self.legs[1].start_m)
         self._step_along = 0.0
         if why == 'start':
             # urgent, like a re-plan: the answer to the traveller's choice must not be
             # replaced in the speech queue by the next step before it is spoken
-            text = wording.route_start(route.place.name, route.length_m, first, self.config.units)
-            return self._say([self._step(Prompt(text, urgent=True))], now)
-        return self._say([self._step(Prompt(_REPLAN_WORDING[why](first), urgent=True,
-                                            kind='replan'))], now)
+            text = wording.route_start(route.place.name, route.length_m, first.text,
+                                       self.config.units)
+            return self._say([self._step(first, Prompt(text, urgent=True))], now)
+        return self._say([self._step(first, Prompt(_REPLAN_WORDING[why](first.text),
+                                                   urgent=True, kind='replan'))], now)
 
     def _follow(self, now: float) -> List[Prompt]:
         cfg = self.config
@@ -323,7 +330,7 @@ class Guidance:
         self._best_m = max(self._best_m, along)
         prompts = self._turn_prompts(along)
         if not prompts and self._step_walked():
-            prompts = [self._step(Prompt(self._step_text(self._leg, along)))]
+            prompts = [self._step(self._word_step(self._leg, along))]
         return self._say(prompts, now)
 
     def _turn_prompts(self, along: float) -> List[Prompt]:
@@ -339,13 +346,13 @@ class Guidance:
             # turned): a new direction now would be said from a heading about to change
             return []
         if reached > self._leg:
-            text = self._step_text(reached, along)
-            if self._blocked and self._at_corner:
+            step = self._word_step(reached, along)
+            if step.hold:
                 # the turn cannot be walked from here, short of its corner: say it there
                 return []
             self._step_along = along
             self._leg = reached
-            return [self._step(Prompt(text))]
+            return [self._step(step)]
         k = self._leg + 1
         if k < len(self.legs) and k not in self._look_ahead_said and \
                 self.legs[k - 1].length_m > cfg.look_ahead_m + cfg.turn_radius_m and \
@@ -356,7 +363,7 @@ class Guidance:
                            kind='look_ahead')]
         return []
 
-    def _step_text(self, k: int, along: float) -> str:
+    def _word_step(self, k: int, along: float) -> _Step:
         """
         Say leg ``k`` from the traveller's heading: 'turn to H o'clock, then walk N'.
 
@@ -371,17 +378,16 @@ class Guidance:
         corner_m = float(np.linalg.norm(np.asarray(leg.start_px) - self.position_px)) \
             * self.planner.meters_per_pixel
         at_corner = along < leg.start_m and corner_m <= self.config.turn_radius_m
-        self._at_corner = at_corner
         aim = None if at_corner else self._aim(leg, along)
         if aim is not None:
             d_m = float(np.linalg.norm(aim - self.position_px)) * self.planner.meters_per_pixel
             if d_m > 1e-6:
                 heading, walk = heading_between_deg(self.position_px, aim), d_m
-        hour, walk = self._spoken_step(heading, walk)
-        self._said_walk_m = walk
-        return wording.turn_then_walk(hour, walk, self.config.units)
+        hour, walk, blocked = self._spoken_step(heading, walk)
+        return _Step(wording.turn_then_walk(hour, walk, self.config.units), walk,
+                     hold=blocked and at_corner)
 
-    def _spoken_step(self, heading_deg: float, walk_m: float) -> Tuple[int, float]:
+    def _spoken_step(self, heading_deg: float, walk_m: float) -> Tuple[int, float, bool]:
         """
         Return the clock hour and distance to say for a walk along ``heading_deg``.
 
@@ -390,22 +396,20 @@ class Guidance:
         traveller's body (:meth:`RoutePlanner.body_hit_m`) and ends ``SAFE_MARGIN_M``
         before the first wall it meets squarely; an hour within ``NEAR_DEG`` of the
         wanted heading whose walk ends where the wanted point can still be walked to is
-        said, the one that gets nearest to it. None such (``_blocked``): the traveller
-        is cornered, and the hour of any other direction that gets nearer is said (a
+        said, the one that gets nearest to it. None such (``blocked``, returned third):
+        the traveller is cornered, and the hour of any other direction that gets nearer is said (a
         step along the wall), else the nearest hour for ``MIN_STEP_M``. In the closed-
         loop trials with a perfect localizer the rounded hour alone walked 165 times
         into a wall in 40 trials, again and again from where the traveller stood.
         """
         rel = wrap_deg(heading_deg - self.heading_deg)
         nearest = relative_hour(self.heading_deg, heading_deg)
-        self._blocked = False   # True: no hour within 45 deg of the wanted one can be walked
         origin = self.position_px
         if origin is None:
-            return nearest, walk_m
+            return nearest, walk_m, False
         mpp = self.planner.meters_per_pixel
-        h = math.radians(heading_deg)
-        aim = origin + np.array([math.cos(h), math.sin(h)]) * (walk_m / mpp)
-        near, far = [], []   # (gain, -off, hour, length): within 45 deg / any other hour
+        aim = origin + heading_unit_px(heading_deg) * (walk_m / mpp)
+        near, far = [], []   # (gain, -off, hour, length): within NEAR_DEG / any other hour
         for k in range(-5, 7):
             off = abs(wrap_deg(k * 30.0 - rel))
             length = walk_m * max(math.cos(math.radians(off)), 0.0) if off <= NEAR_DEG \
@@ -416,19 +420,17 @@ class Guidance:
                 length = min(length, hit - SAFE_MARGIN_M)
             if length < min(MIN_STEP_M, walk_m):
                 continue
-            u = np.array([math.cos(math.radians(said)), math.sin(math.radians(said))])
-            end = origin + u * (length / mpp)
+            end = origin + heading_unit_px(said) * (length / mpp)
             if walk_m - length > 1e-6 and not self.planner.walk_is_clear(end, aim):
                 continue   # e.g. along the wall past the door the route goes through
             gain = walk_m - float(np.linalg.norm(aim - end)) * mpp
             (near if off <= NEAR_DEG else far).append((round(gain, 3), -off, k % 12 or 12, length))
-        self._blocked = not near
         if near:
-            return max(near)[2:]
+            return (*max(near)[2:], False)
         ahead = [c for c in far if c[0] > 0]
         if ahead:   # cornered: the wanted direction is walled off, step along the wall
-            return max(ahead)[2:]
-        return nearest, max(min(walk_m, MIN_STEP_M), 0.0) if walk_m > MIN_STEP_M else walk_m
+            return (*max(ahead)[2:], True)
+        return nearest, min(walk_m, MIN_STEP_M), True
 
     def _aim(self, leg: Leg, along: float) -> Optional[np.ndarray]:
         """
@@ -515,11 +517,13 @@ class Guidance:
                              now)
         return []
 
-    def _step(self, prompt: Prompt) -> Prompt:
+    def _step(self, step: _Step, prompt: Optional[Prompt] = None) -> Prompt:
+        """Return the prompt that says ``step`` (default: its text alone), and remember it."""
+        prompt = prompt or Prompt(step.text)
         self._last_step = prompt
         # the traveller starts walking when the sentence ends: from then on it counts
         self._walk_from = None
-        self._walk_m = self._said_walk_m
+        self._walk_m = step.walk_m
         self._walk_start_s = self._now + SECONDS_PER_WORD * len(prompt.text.split())
         return prompt
 

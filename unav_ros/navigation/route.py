@@ -21,6 +21,7 @@ import networkx as nx
 import numpy as np
 from scipy.spatial import cKDTree
 
+from unav_ros.geometry import heading_unit_px
 from unav_ros.navigation.graph import as_boundaries
 from unav_ros.navigation.segments import SegmentIndex
 from unav_ros.navigation.tighten import shortcut_path, tighten_path
@@ -186,8 +187,7 @@ class RoutePlanner:
         13 cm to the body's centre is walked into, as the closed-loop traveller (radius
         25 cm) walks into it.
         """
-        h = math.radians(heading_deg)
-        u = np.array([math.cos(h), math.sin(h)])   # pixels: y down, headings clockwise
+        u = heading_unit_px(heading_deg)
         side = np.array([-u[1], u[0]]) * (BODY_SIDE_M / self.meters_per_pixel)
         a = np.asarray(a_px, np.float64)
         b = a + u * (length_m / self.meters_per_pixel)
