@@ -65,28 +65,19 @@ class Verdict:
     reason: str = ''
 
 
-def _project(points_px: np.ndarray, p: np.ndarray) -> Tuple[float, float, float]:
-    """Return (distance along, distance from, segment heading) of p on a polyline (px)."""
+def _project(points_px: np.ndarray, p: np.ndarray
+             ) -> Tuple[float, float, float, np.ndarray]:
+    """Return (distance along, distance from, segment heading, nearest point) of p (px)."""
     pts = np.asarray(points_px, np.float64)
     if len(pts) < 2:
-        return 0.0, float(np.linalg.norm(p - pts[0])), math.nan
+        return 0.0, float(np.linalg.norm(p - pts[0])), math.nan, pts[0]
     a, ab = pts[:-1], np.diff(pts, axis=0)
     lengths = np.linalg.norm(ab, axis=1)
     t = np.clip(np.einsum('ij,ij->i', p - a, ab) / np.maximum(lengths ** 2, 1e-18), 0.0, 1.0)
     d = np.linalg.norm(a + t[:, None] * ab - p, axis=1)
     i = int(np.argmin(d))
     along = float(np.sum(lengths[:i]) + t[i] * lengths[i])
-    return along, float(d[i]), heading_between_deg(pts[i], pts[i + 1])
-
-
-def _nearest(points_px: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Return the point of a polyline (px) nearest to p."""
-    pts = np.asarray(points_px, np.float64)
-    a, ab = pts[:-1], np.diff(pts, axis=0)
-    t = np.clip(np.einsum('ij,ij->i', p - a, ab) /
-                np.maximum(np.einsum('ij,ij->i', ab, ab), 1e-18), 0.0, 1.0)
-    q = a + t[:, None] * ab
-    return q[int(np.argmin(np.linalg.norm(q - p, axis=1)))]
+    return along, float(d[i]), heading_between_deg(pts[i], pts[i + 1]), a[i] + t[i] * ab[i]
 
 
 class Judge:
@@ -139,12 +130,12 @@ class Judge:
         if heard.kind in REPLAN_KINDS and previous_route_px is not None and \
                 len(previous_route_px) >= 2:
             here = np.array([pose.x_px, pose.y_px])
-            _, off_px, seg_heading = _project(previous_route_px, here)
+            _, off_px, seg_heading, nearest = _project(previous_route_px, here)
             along = heading_difference_deg(pose.heading_deg, seg_heading)
             # on the route: near it, heading along it, and with no wall between (a
             # traveller who walked past the door the route goes through is off it)
             if off_px * self.mpp <= cfg.on_route_m and along <= cfg.angle_tol_deg and \
-                    self.planner.is_clear(here, _nearest(previous_route_px, here)):
+                    self.planner.is_clear(here, nearest):
                 return Verdict(True, True, f'{heard.kind} said {off_px * self.mpp:.1f} m from '
                                f'the route, heading {along:.0f} deg from it')
         if heard.has_step:
@@ -240,7 +231,7 @@ def true_episodes(path: Sequence[Tuple[float, float, float, float]],
         route = routes[route_i][1] if route_i >= 0 else None
         if route is None or len(route) < 2:
             continue
-        along_px, off_px, _ = _project(route, np.array([x, y]))
+        along_px, off_px, _, _ = _project(route, np.array([x, y]))
         along, off = along_px * mpp, off_px * mpp
         kind = 'off_route' if off > config.off_route_m else \
             'wrong_way' if along < best - config.wrong_way_m else None

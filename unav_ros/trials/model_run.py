@@ -127,8 +127,7 @@ class ModelTrialRun(TrialRun):
             return None, {'ok': False, 'tracked': False, 'reason': NO_ANSWER}
         x, y, heading = answer
         sigma = self.model.reported_sigma_m
-        self.raw_fixes.append([round(stamp_s, 3), round(x, 3), round(y, 3), round(heading, 1),
-                               sigma])
+        self._record_raw(stamp_s, x, y, heading, sigma)
         fix = make_fix(stamp_s, x, y, heading_to_yaw(heading), np.eye(2) * sigma ** 2, 'pnp')
         if not self.tracking:
             return (stamp_s, x, y, heading, sigma, math.degrees(fix.sigma_yaw)), \

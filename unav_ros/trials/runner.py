@@ -194,6 +194,15 @@ def _stamp_s(stamp) -> float:
     return stamp_to_ns(stamp) * 1e-9
 
 
+def _floor_pose(msg) -> tuple:
+    """Return a PoseWithCovarianceStamped as (stamp s, x m, y m, heading, sigma m, deg)."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    cov = msg.pose.covariance
+    return (_stamp_s(msg.header.stamp), p.x, p.y,
+            yaw_to_heading(quaternion_to_yaw(q.x, q.y, q.z, q.w)),
+            math.sqrt(max(cov[0], cov[7], 0.0)), math.degrees(math.sqrt(max(cov[35], 0.0))))
+
+
 class TrialRun:
     """A trial in progress: the world, the traveller, the judge and the graph."""
 
@@ -314,7 +323,7 @@ class TrialRun:
                 self.frames += 1
                 status = self._await_status(graph, stamp_s)
                 for fix in graph.take('raw'):
-                    self._record_raw(fix)
+                    self._record_raw(*_floor_pose(fix)[:5])
                 for pose in graph.take('poses'):
                     held.append((_stamp_s(pose.header.stamp) + cfg.latency_s, 'pose', pose))
                 if status is not None:
@@ -376,21 +385,13 @@ class TrialRun:
 
     def _release_pose(self, graph: _Graph, pose) -> None:
         graph.pose_pub.publish(pose)
-        p, q = pose.pose.pose.position, pose.pose.pose.orientation
-        cov = pose.pose.covariance
-        self._record_pose(_stamp_s(pose.header.stamp), p.x, p.y,
-                          yaw_to_heading(quaternion_to_yaw(q.x, q.y, q.z, q.w)),
-                          math.sqrt(max(cov[0], cov[7], 0.0)),
-                          math.degrees(math.sqrt(max(cov[35], 0.0))))
+        self._record_pose(*_floor_pose(pose))
 
-    def _record_raw(self, fix) -> None:
+    def _record_raw(self, stamp_s: float, x_m: float, y_m: float, heading_deg: float,
+                    sigma_m: float) -> None:
         """Record a raw per-frame fix (``unav/fix``), before the tracker judged it."""
-        p, q = fix.pose.pose.position, fix.pose.pose.orientation
-        cov = fix.pose.covariance
-        self.raw_fixes.append([round(_stamp_s(fix.header.stamp), 3), round(p.x, 3),
-                               round(p.y, 3),
-                               round(yaw_to_heading(quaternion_to_yaw(q.x, q.y, q.z, q.w)), 1),
-                               round(math.sqrt(max(cov[0], cov[7], 0.0)), 3)])
+        self.raw_fixes.append([round(stamp_s, 3), round(x_m, 3), round(y_m, 3),
+                               round(heading_deg, 1), round(sigma_m, 3)])
 
     def _record_pose(self, stamp_s: float, x_m: float, y_m: float, heading_deg: float,
                      sigma_m: float, sigma_deg: float) -> None:
