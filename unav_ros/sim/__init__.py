@@ -1,13 +1,15 @@
 """
 Synthetic building with exact ground truth: floor plan, textured 3D world, 360 and phone views.
 
-``unav sim --seed S --out DIR [--size small|medium]`` (or :func:`generate_site`)
-writes, deterministically from the seed::
+``unav sim --seed S --out DIR [--size small|medium] [--config default|hard]
+[--OPTION VALUE ...]`` (or :func:`generate_site` with ``options``) writes,
+deterministically from the seed and the options::
 
     DIR/
       site.json            ground truth and metadata (fields below)
       floorplan.png        architect-style plan: walls dark (25) on light paper (250),
                            0.15 m thick, door gaps with thin grey swings, grey room labels
+                           (plan_style 'clean'; 'architect': see floorplan.draw_floorplan)
       overview.png         plan + mapping trajectory + test points + walk, for people
       mapping/             frame_0000.jpg ...  equirectangular panoramas (2048x1024)
         trajectory.tum     one row per frame, same order: `timestamp tx ty tz qx qy qz qw`
@@ -16,10 +18,15 @@ writes, deterministically from the seed::
       queries/             q{point:02d}_{k}.jpg  perspective photos at unseen test points
         queries.csv        `image,x_px,y_px,heading_deg,fov_deg,point,width,height,focal_px,
                             height_m,pitch_deg,x_m,y_m,gain,noise_sigma,blur_sigma,
-                            roll_deg`
+                            roll_deg[,wb_b,wb_g,wb_r]`
       walk/                frame_0000.jpg ...  the traveller's camera at 10 Hz
         walk.csv           `image,stamp_s,x_px,y_px,heading_deg,fov_deg,x_m,y_m,height_m,
-                            pitch_deg,width,height`
+                            pitch_deg,width,height[,gain,noise_sigma,wb_b,wb_g,wb_r]`
+
+The bracketed columns exist only where the options ask for them (``white_balance``
+> 0 for queries, ``walk_lighting`` for the walk): ``wb_*`` are the per-channel
+gains applied after ``gain``; readers should default them to 1 (and a walk's
+``gain`` to 1, ``noise_sigma`` to 0).
 
 Conventions
 -----------
@@ -46,12 +53,17 @@ Conventions
 * Queries: each test point has several headings; FOV drawn per image from
   ``fov_deg_range`` (the localizer must not be told it), camera height drawn
   from 1.35-1.65 m, then exposure ``gain``, Gaussian ``blur_sigma`` (px, 0 = none)
-  and sensor noise ``noise_sigma`` (grey levels) applied in that order. Test
-  points are at least 0.5 m from every mapping panorama and 0.6 m from walls.
+  (then white balance ``wb_*`` where generated) and sensor noise
+  ``noise_sigma`` (grey levels) applied in that order. Test points are at least
+  0.5 m (``query_min_pano_m``) from every mapping panorama, at most
+  ``query_max_pano_m`` from the nearest one where set, and 0.6 m from walls
+  and furniture.
 * Mapping walk: an Euler tour of the corridors that enters every room and the
   dead end; a panorama every 3.5 m (small; 1.5 m medium) on the first pass of
-  each corridor, zig-zagging 0.35 m across it, plus two in every room and one
-  at the dead end; camera 1.6 m (+-3 cm) high, yaw along the walk +-6 deg.
+  each corridor (``pano_spacing_m`` where set), zig-zagging 0.35 m across it,
+  plus two in every room (or ``room_panoramas``: 1-3) and one at the dead end;
+  camera 1.6 m (+-3 cm) high, yaw along the walk +-6 deg. Panoramas are clean
+  renders (no gain, noise or white balance).
 * Walk: a route between two destinations at ``speed_m_s`` sampled at ``rate_hz``;
   ``stamp_s`` from 0; the heading turns towards the walking direction at most
   120 deg/s plus +-2 deg head sway.
@@ -87,19 +99,44 @@ stand in each room, plus 'Elevator' at the dead end); ``T``; ``slam_frame``:
 ``mapping``: ``{dir, trajectory, poses, count, width, height, camera_height_m,
 video}``; ``queries``: ``{dir, csv, count, test_points: [{id, x_px, y_px, x_m,
 y_m}], fov_deg_range, tilt_deg}``; ``walk``: ``{dir, csv, count, start, goal, rate_hz,
-speed_m_s, fov_deg, width, height, route_length_m, route_px}``; ``overview``.
-Paths are relative to the site directory.
+speed_m_s, fov_deg, width, height, route_length_m, route_px[, lighting: {gain,
+noise_sigma, white_balance_bgr}]}``; ``overview``; ``config`` (the configuration's
+name: 'default', 'hard' or 'custom'), ``options`` (every
+:class:`~unav_ros.sim.options.SimOptions` field; sites older than the options
+have neither: read them as the defaults, as :func:`load_site` does),
+``furniture``: ``{x0_m, y0_m, x1_m, y1_m, height_m, space, kind}`` boxes (not
+walls of the plan; they are extra render segments), ``lookalike_rooms``: pairs
+of room ids painted alike. Paths are relative to the site directory.
+
+Harder building (options)
+-------------------------
+:class:`unav_ros.sim.options.SimOptions` (``unav sim --config hard`` or one
+flag per field, e.g. ``--plain-wall-share 0.6``; ``SimOptions()`` is the
+original building, byte for byte): plain painted walls on a share of the wall
+length (flat paint, faint gradient, skirting, door frames; no posters, signs or
+windows), furniture boxes in rooms (low cabinets 0.75-0.95 m with a flat top,
+tall wardrobes and shelves 1.8-2.0 m; four short render segments each, clear of
+the walking graph, doors, destinations, panoramas and test points), query
+exposure gain and noise ranges, white balance of queries and walk, degraded
+walk frames, corridor panorama spacing, 1-3 panoramas per room, a min / max
+test-point distance to the nearest panorama, look-alike room pairs (same wall,
+floor and ceiling texture seeds) and the floor-plan style ('architect'). The
+'hard' configuration: plain share 0.6, 1-3 boxes per room, gain 0.55-1.45,
+noise 2-6, white balance +-0.2, walk lighting on, corridor spacing 7 m, 1-3
+panoramas per room, test points 1-3 m from the nearest panorama, 2 look-alike
+pairs, architect plan. New randomness comes from streams of its own.
 
 Python API
 ----------
 :func:`generate_site`, :func:`load_site` -> :class:`Site` (walls in metres and
 pixels, doors, destinations, ``meters_per_pixel``, ``floorplan_height_px``,
-``T``, ``slam``, ``table('mapping'|'queries'|'walk')`` for the CSVs),
+``T``, ``slam``, ``options`` / ``sim_options`` / ``config``,
+``table('mapping'|'queries'|'walk')`` for the CSVs),
 :func:`render_perspective` and :func:`render_panorama` (new views at any
 floor-plan pose, also as ``Site`` methods; deterministic, the same renderer
-that wrote the stored images), and :func:`cached_site` (what the
-``small_site`` test fixture uses). ``unav sim --bench`` (or
-``python -m unav_ros.sim.bench``) times the renderer.
+and options that wrote the stored images), and :func:`cached_site` (what the
+``small_site`` test fixture uses; ``config='hard'`` for the hard building).
+``unav sim --bench`` (or ``python -m unav_ros.sim.bench``) times the renderer.
 """
 
 from unav_ros.sim.cache import cached_site

@@ -18,11 +18,13 @@ import numpy as np
 from unav_ros import cameras
 from unav_ros.sim import render, trajectories
 from unav_ros.sim.floorplan import draw_floorplan, draw_overview, plan_frame, plan_size_px
+from unav_ros.sim.furniture import boxes_json, place_furniture
 from unav_ros.sim.layout import generate_layout, Layout
+from unav_ros.sim.options import CONFIGS, SimOptions
 from unav_ros.sim.photometric import degrade
 from unav_ros.sim.site_dir import SITE_FORMAT, SITE_FORMAT_VERSION
 from unav_ros.sim.slam_frame import make_slam_frame, tum_line
-from unav_ros.sim.textures import build_world
+from unav_ros.sim.textures import build_world, lookalike_rooms
 from unav_ros.sim.version import code_version
 
 LOG = logging.getLogger(__name__)
@@ -110,24 +112,37 @@ def _render_all(jobs: Sequence[Callable[[], None]], workers: int, stage: str,
                 progress(stage, k, total)
 
 
+def _white_balance(rng: Optional[np.random.Generator], amount: float) -> List[float]:
+    """(B, G, R) channel gains: blue and red in [1 - amount, 1 + amount], green 1."""
+    if rng is None:
+        return [1.0, 1.0, 1.0]
+    return [_r(rng.uniform(1.0 - amount, 1.0 + amount), 3), 1.0,
+            _r(rng.uniform(1.0 - amount, 1.0 + amount), 3)]
+
+
 def _write_site(tmp: Path, seed: int, size: str, image_ext: str, mp4: bool,
                 workers: int, progress: Optional[Progress],
-                query_tilt_deg: float) -> Dict[str, Any]:
+                query_tilt_deg: float, options: SimOptions, config: str) -> Dict[str, Any]:
     t_start = time.monotonic()
     plan = PLANS[size]
     layout = generate_layout(seed, size)
     frame = plan_frame(layout)
     width_px, height_px = plan_size_px(layout)
-    floorplan = draw_floorplan(layout)
+    floorplan = draw_floorplan(layout, style=options.plan_style, seed=seed)
     _imwrite(tmp / 'floorplan.png', floorplan)
-    world = build_world(layout, seed)
+    world = build_world(layout, seed, options)
+    boxes = place_furniture(layout, seed, options.furniture_per_room)
+    # New randomness of the options comes from streams of its own (the defaults draw none).
+    wb_rng = (np.random.default_rng([seed, 61]) if options.white_balance > 0 else None)
     LOG.info('layout and textures: %d walls, %d rooms, %.1f s', len(layout.walls),
              len(layout.spaces) - 1, time.monotonic() - t_start)
     rng = np.random.default_rng([seed, 11])
 
     # Mapping walk: panoramas, TUM trajectory in the SLAM frame, poses in pixels.
-    poses = trajectories.mapping_poses(layout, rng, plan['pano_spacing_m'],
-                                       height_m=MAPPING_HEIGHT_M)
+    poses = trajectories.mapping_poses(
+        layout, rng, options.pano_spacing_m or plan['pano_spacing_m'], height_m=MAPPING_HEIGHT_M,
+        room_panoramas=options.room_panoramas, room_rng=np.random.default_rng([seed, 59]),
+        obstacles=boxes)
     first = poses[0]
     slam = make_slam_frame(first.heading_deg, (first.x_m, first.y_m, first.height_m), rng)
     T = slam.floorplan_transform(frame)
@@ -166,7 +181,9 @@ def _write_site(tmp: Path, seed: int, size: str, image_ext: str, mp4: bool,
 
     # Queries at unseen test points.
     points = trajectories.query_points(layout, rng, plan['query_points'],
-                                       [(p.x_m, p.y_m) for p in poses])
+                                       [(p.x_m, p.y_m) for p in poses],
+                                       min_avoid_m=options.query_min_pano_m,
+                                       max_avoid_m=options.query_max_pano_m, obstacles=boxes)
     (tmp / 'queries').mkdir()
     query_rows, query_jobs = [], []
     for k, xy in enumerate(points):
@@ -175,8 +192,8 @@ def _write_site(tmp: Path, seed: int, size: str, image_ext: str, mp4: bool,
             w, h = QUERY_SIZES[int(rng.integers(len(QUERY_SIZES)))]
             fov = _r(rng.uniform(*QUERY_FOV_DEG), 3)
             cam_h = _r(rng.uniform(*QUERY_HEIGHT_M), 3)
-            gain = _r(rng.uniform(0.75, 1.25), 3)
-            noise = _r(rng.uniform(1.0, 4.0), 2)
+            gain = _r(rng.uniform(*options.query_gain_range), 3)
+            noise = _r(rng.uniform(*options.query_noise_range), 2)
             blur = _r(rng.uniform(0.5, 1.5), 2) if rng.random() < 0.3 else 0.0
             pitch = roll = 0.0
             if query_tilt_deg > 0:  # hand-held: tilted up/down, a little rolled
@@ -187,19 +204,26 @@ def _write_site(tmp: Path, seed: int, size: str, image_ext: str, mp4: bool,
             query_rows.append([name, _r(x_px), _r(y_px), heading, fov, k, w, h,
                                _r(cameras.pinhole_focal_px(w, fov)), cam_h, pitch,
                                _r(xy[0], 6), _r(xy[1], 6), gain, noise, blur, roll])
+            wb = None
+            if wb_rng is not None:
+                wb = _white_balance(wb_rng, options.white_balance)
+                query_rows[-1] += wb
             seed_q = int(rng.integers(2 ** 31))
 
             def job(xy=xy, heading=heading, fov=fov, w=w, h=h, cam_h=cam_h, gain=gain,
-                    noise=noise, blur=blur, name=name, seed_q=seed_q, pitch=pitch, roll=roll):
+                    noise=noise, blur=blur, name=name, seed_q=seed_q, pitch=pitch, roll=roll,
+                    wb=wb):
                 img = render.render_perspective_m(world, xy, cam_h, heading, fov, w, h,
                                                   pitch_deg=pitch, roll_deg=roll)
-                img = degrade(img, np.random.default_rng(seed_q), gain, noise, blur)
+                img = degrade(img, np.random.default_rng(seed_q), gain, noise, blur, wb)
                 _imwrite(tmp / 'queries' / name, img)
             query_jobs.append(job)
     _write_csv(tmp / 'queries' / 'queries.csv',
                ['image', 'x_px', 'y_px', 'heading_deg', 'fov_deg', 'point', 'width', 'height',
                 'focal_px', 'height_m', 'pitch_deg', 'x_m', 'y_m', 'gain', 'noise_sigma',
-                'blur_sigma', 'roll_deg'], query_rows)
+                'blur_sigma', 'roll_deg']
+               + (['wb_b', 'wb_g', 'wb_r'] if wb_rng is not None else []),
+               query_rows)
     t0 = time.monotonic()
     _render_all(query_jobs, workers, 'queries', progress)
     LOG.info('queries: %d images at %d points, %.1f s', len(query_rows), len(points),
@@ -211,21 +235,39 @@ def _write_site(tmp: Path, seed: int, size: str, image_ext: str, mp4: bool,
                                    WALK_HEIGHT_M)
     (tmp / 'walk').mkdir()
     walk_rows, walk_jobs = [], []
+    walk_light = None
+    if options.walk_lighting:  # one exposure, white balance and noise level for the walk
+        light_rng = np.random.default_rng([seed, 67])
+        walk_light = {'gain': _r(light_rng.uniform(*options.query_gain_range), 3),
+                      'noise_sigma': _r(light_rng.uniform(*options.query_noise_range), 2),
+                      'white_balance_bgr': _white_balance(
+                          light_rng if options.white_balance > 0 else None,
+                          options.white_balance)}
     for k, p in enumerate(walk):
         name = f'frame_{k:04d}.{image_ext}'
         x_px, y_px = frame.m_to_px([p.x_m, p.y_m])
         walk_rows.append([name, _r(p.stamp_s, 6), _r(x_px), _r(y_px), p.heading_deg,
                           WALK_FOV_DEG, _r(p.x_m, 6), _r(p.y_m, 6), _r(p.height_m), 0.0,
                           *WALK_SIZE])
+        seed_f = None
+        if walk_light is not None:
+            walk_rows[-1] += [walk_light['gain'], walk_light['noise_sigma'],
+                              *walk_light['white_balance_bgr']]
+            seed_f = int(light_rng.integers(2 ** 31))
 
-        def job(p=p, name=name):
+        def job(p=p, name=name, seed_f=seed_f):
             img = render.render_perspective_m(world, (p.x_m, p.y_m), p.height_m, p.heading_deg,
                                               WALK_FOV_DEG, *WALK_SIZE)
+            if seed_f is not None:
+                img = degrade(img, np.random.default_rng(seed_f), walk_light['gain'],
+                              walk_light['noise_sigma'], 0.0, walk_light['white_balance_bgr'])
             _imwrite(tmp / 'walk' / name, img)
         walk_jobs.append(job)
     _write_csv(tmp / 'walk' / 'walk.csv',
                ['image', 'stamp_s', 'x_px', 'y_px', 'heading_deg', 'fov_deg', 'x_m', 'y_m',
-                'height_m', 'pitch_deg', 'width', 'height'], walk_rows)
+                'height_m', 'pitch_deg', 'width', 'height']
+               + (['gain', 'noise_sigma', 'wb_b', 'wb_g', 'wb_r'] if walk_light else []),
+               walk_rows)
     t0 = time.monotonic()
     _render_all(walk_jobs, workers, 'walk', progress)
     LOG.info('walk: %d frames from %s to %s, %.1f s', len(walk), start, goal,
@@ -278,8 +320,14 @@ def _write_site(tmp: Path, seed: int, size: str, image_ext: str, mp4: bool,
                  'route_px': [[_r(v) for v in frame.m_to_px(layout.nodes[n])]
                               for n in node_path]},
         'overview': 'overview.png',
+        'config': config, 'options': options.to_dict(),
+        'furniture': boxes_json(boxes),
+        'lookalike_rooms': [list(pair) for pair in lookalike_rooms(layout, seed,
+                                                                   options.lookalike_pairs)],
         'generation_s': round(time.monotonic() - t_start, 2),
     }
+    if walk_light is not None:
+        meta['walk']['lighting'] = walk_light
     (tmp / 'site.json').write_text(json.dumps(meta, indent=1) + '\n')
     return meta
 
@@ -287,7 +335,8 @@ def _write_site(tmp: Path, seed: int, size: str, image_ext: str, mp4: bool,
 def generate_site(out_dir: Union[str, Path], seed: int = 0, size: str = 'small',
                   image_format: str = 'jpg', mp4: bool = False,
                   workers: Optional[int] = None, progress: Optional[Progress] = None,
-                  query_tilt_deg: float = 0.0) -> Path:
+                  query_tilt_deg: float = 0.0, options: Optional[SimOptions] = None,
+                  config: Optional[str] = None) -> Path:
     """
     Generate the site for ``seed`` and ``size`` into ``out_dir``; return ``out_dir``.
 
@@ -298,13 +347,19 @@ def generate_site(out_dir: Union[str, Path], seed: int = 0, size: str = 'small',
     is called after every rendered image (stages 'mapping', 'queries',
     'walk'). ``query_tilt_deg`` > 0 tilts each query up or down by up to that
     many degrees and rolls it by up to half of it (hand-held photos; slower to
-    render). Raises ``ValueError`` for an
+    render). ``options`` (default ``SimOptions()``, the original building)
+    make the building harder (:mod:`unav_ros.sim.options`); ``config`` is the
+    name recorded in ``site.json`` (default: the ``CONFIGS`` name of
+    ``options``, else 'custom'). Raises ``ValueError`` for an
     unknown size or image format, or an ``out_dir`` that holds something else.
     """
     if size not in PLANS:
         raise ValueError(f'unknown size {size!r}; choose from {sorted(PLANS)}')
     if image_format not in ('jpg', 'png'):
         raise ValueError(f'image_format must be jpg or png, got {image_format!r}')
+    options = options if options is not None else SimOptions()
+    if config is None:
+        config = next((k for k, v in CONFIGS.items() if v == options), 'custom')
     out = Path(out_dir)
     if out.exists() and (not out.is_dir() or (any(out.iterdir())
                                               and not (out / 'site.json').is_file())):
@@ -316,7 +371,7 @@ def generate_site(out_dir: Union[str, Path], seed: int = 0, size: str = 'small',
     os.chmod(tmp, 0o755)
     try:
         _write_site(tmp, int(seed), size, image_format, mp4, workers, progress,
-                    float(query_tilt_deg))
+                    float(query_tilt_deg), options, str(config))
         if out.exists():
             old = out.with_name(f'.{out.name}.old-{os.getpid()}')
             os.replace(out, old)

@@ -13,12 +13,14 @@ apart from perspective.
 
 import math
 import string
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
 
+from unav_ros.sim.furniture import Box, place_furniture
 from unav_ros.sim.layout import CORRIDOR, Layout, OUTSIDE, Wall
+from unav_ros.sim.options import SimOptions
 from unav_ros.sim.render import World
 
 WALL_PPM = 100.0
@@ -210,7 +212,8 @@ class _WallPainter:
                         ends[(wall.index, k)] = door.index
         return ends
 
-    def paint_side(self, wall: Wall, side: int) -> np.ndarray:
+    def paint_side(self, wall: Wall, side: int, plain: bool = False) -> np.ndarray:
+        """Texture of one side (0 = left of p0->p1) of ``wall``; ``plain``: flat paint only."""
         rng = self.rng
         space = wall.left if side == 0 else wall.right
         other = wall.right if side == 0 else wall.left
@@ -222,6 +225,8 @@ class _WallPainter:
         if space == CORRIDOR:
             base = _colour(rng, (0.05, 0.4), (0.6, 0.9))
         base *= rng.uniform(0.96, 1.04, 3).astype(np.float32)
+        if plain:
+            return self._paint_plain(wall, side, base, w)
         img = np.empty((h, w, 3), np.float32)
         img[:] = base
         lum = _noise(rng, h, w, ((160, 6.0), (40, 4.0), (8, 3.0), (2, 2.0)))
@@ -268,6 +273,38 @@ class _WallPainter:
                 else:
                     free[1] = length - 0.6
         self._decorate(img, free, space, other)
+        return img
+
+    def _paint_plain(self, wall: Wall, side: int, base: np.ndarray, w: int) -> np.ndarray:
+        """Flat paint with a faint gradient and grain, a skirting board and door frames."""
+        rng = self.rng
+        h, ppm = self.h, WALL_PPM
+        img = np.empty((h, w, 3), np.float32)
+        img[:] = base
+        gx = np.linspace(-1.0, 1.0, w, dtype=np.float32)[None, :]
+        gy = np.linspace(-1.0, 1.0, h, dtype=np.float32)[:, None]
+        shade = (float(rng.uniform(-2.0, 2.0)) * gx + float(rng.uniform(-2.0, 2.0)) * gy
+                 + _noise(rng, h, w, ((200, 1.2),))
+                 + rng.normal(0.0, 0.6, (h, w)).astype(np.float32))
+        img += shade[..., None]
+        skirting = int(0.1 * ppm)
+        colour = (np.float32(232.0) if rng.random() < 0.5 else base * np.float32(0.6))
+        img[h - skirting:] = colour + rng.normal(0.0, 0.5, (skirting, w, 1)).astype(np.float32)
+        img[h - skirting:h - skirting + 2] *= np.float32(0.85)
+        fw = int(0.08 * ppm)
+        if wall.door >= 0:
+            y_door = h - int(self.layout.spec.door_height_m * ppm)
+            img[y_door - fw:y_door + 2] = ((60.0, 80.0, 110.0) if wall.door % 2
+                                           else (200.0, 200.0, 205.0))
+            return img
+        for k in (0, 1):
+            door = self.door_ends.get((wall.index, k))
+            if door is None:
+                continue
+            at_left = (k == 1) if side == 0 else (k == 0)
+            z_top = h - int((self.layout.spec.door_height_m + 0.08) * ppm)
+            x0 = 0 if at_left else w - fw
+            img[z_top:, x0:x0 + fw] = (60.0, 80.0, 110.0) if door % 2 else (200.0, 200.0, 205.0)
         return img
 
     def _paint_lintel(self, img: np.ndarray, wall: Wall, side: int, space: int) -> None:
@@ -330,8 +367,13 @@ class _WallPainter:
             x += ww + rng.uniform(0.2, 1.4)
 
 
-def _plane_texture(layout: Layout, rng: np.random.Generator, ceiling: bool) -> np.ndarray:
-    """Floor or ceiling image at PLANE_PPM over the whole floor plan (row 0 = top = max y)."""
+def _plane_texture(layout: Layout, rng: np.random.Generator, ceiling: bool,
+                   copies: Sequence[Tuple[int, int]] = ()) -> np.ndarray:
+    """
+    Floor or ceiling image at PLANE_PPM over the whole floor plan (row 0 = top = max y).
+
+    For each (a, b) in ``copies`` room b gets room a's patch (as far as it fits).
+    """
     ppm = PLANE_PPM
     w = int(math.ceil(layout.width_m * ppm))
     h = int(math.ceil(layout.depth_m * ppm))
@@ -343,8 +385,21 @@ def _plane_texture(layout: Layout, rng: np.random.Generator, ceiling: bool) -> n
             patch = (_ceiling_patch if ceiling else _floor_patch)(
                 rng, r1 - r0, c1 - c0, space.kind, int(r0), int(c0))
             img[r0:r1, c0:c1] = patch
+    for a, b in copies:
+        (ra, ca, ha, wa), (rb, cb, hb, wb) = (_plane_block(layout, a), _plane_block(layout, b))
+        hh, ww = min(ha, hb), min(wa, wb)
+        img[rb:rb + hh, cb:cb + ww] = img[ra:ra + hh, ca:ca + ww]
     img += _noise(rng, h, w, ((120, 5.0), (25, 3.0)))[..., None]
     return img
+
+
+def _plane_block(layout: Layout, space: int) -> Tuple[int, int, int, int]:
+    """(row, column, height, width) of a space's first rectangle in a plane image."""
+    ppm = PLANE_PPM
+    x0, y0, x1, y1 = layout.spaces[space].rects[0]
+    c0, c1 = int(x0 * ppm), int(math.ceil(x1 * ppm))
+    r0, r1 = int((layout.depth_m - y1) * ppm), int(math.ceil((layout.depth_m - y0) * ppm))
+    return r0, c0, r1 - r0, c1 - c0
 
 
 def _floor_patch(rng: np.random.Generator, h: int, w: int, kind: str,
@@ -416,17 +471,177 @@ def _shelf_pack(sizes: List[Tuple[int, int]], width: int) -> Tuple[List[Tuple[in
     return out, y + row_h
 
 
-def build_world(layout: Layout, seed: int) -> World:
-    """Paint every texture of ``layout`` from ``seed`` and pack them into a :class:`World`."""
+def side_key(layout: Layout, wall: Wall, side: int,
+             twins: Optional[Dict[int, int]] = None) -> Tuple[int, ...]:
+    """
+    Integers naming a wall side by its place in its space, the seed of its texture.
+
+    A room side is (room, which room wall 0-3 (south, east, north, west),
+    offset and length in cm, faces outside, is a lintel), with ``twins``
+    mapping a look-alike room to its pair's first room, so that the sides of
+    look-alike rooms in the same place get the same texture; a corridor side
+    is (0, wall id, side).
+    """
+    space = wall.left if side == 0 else wall.right
+    other = wall.right if side == 0 else wall.left
+    if space == CORRIDOR or space == OUTSIDE:
+        return (0, wall.index, side, 0, 0, 0)
+    x0, y0, x1, y1 = layout.spaces[space].rects[0]
+    (ax, ay), (bx, by) = wall.p0, wall.p1
+    if abs(ay - by) < 1e-9:
+        where, offset = (0 if abs(ay - y0) < abs(ay - y1) else 2), min(ax, bx) - x0
+    else:
+        where, offset = (3 if abs(ax - x0) < abs(ax - x1) else 1), min(ay, by) - y0
+    room = (twins or {}).get(space, space)
+    return (room, where, int(round(offset * 100)), int(round(wall.length_m * 100)),
+            int(other == OUTSIDE), int(wall.door >= 0))
+
+
+def lookalike_rooms(layout: Layout, seed: int, count: int) -> List[Tuple[int, int]]:
+    """
+    Up to ``count`` disjoint pairs of room ids that get the same textures.
+
+    Rooms of the same size with the door on the same side pair first, then
+    rooms of the same size, then of the same depth; drawn from the stream
+    ``[seed, 41]``.
+    """
+    if count <= 0:
+        return []
+    rng = np.random.default_rng([seed, 41])
+    rooms = [s for s in layout.spaces if s.kind == 'room']
+    door_side = {d.room: d.outward[1] for d in layout.doors}
+
+    def size(s):
+        x0, y0, x1, y1 = s.rects[0]
+        return (round(x1 - x0, 3), round(y1 - y0, 3))
+    signatures = (lambda s: (size(s), door_side.get(s.index)), size, lambda s: size(s)[1])
+    used: set = set()
+    pairs: List[Tuple[int, int]] = []
+    for signature in signatures:
+        groups: Dict[object, List[int]] = {}
+        for s in rooms:
+            if s.index not in used:
+                groups.setdefault(signature(s), []).append(s.index)
+        for key in sorted(groups, key=repr):
+            members = [int(m) for m in rng.permutation(groups[key])]
+            while len(members) >= 2 and len(pairs) < count:
+                a, b = sorted((members.pop(), members.pop()))
+                pairs.append((a, b))
+                used.update((a, b))
+        if len(pairs) >= count:
+            break
+    return sorted(pairs)
+
+
+def plain_sides(layout: Layout, seed: int, share: float,
+                twins: Optional[Dict[int, int]] = None) -> set:
+    """
+    (wall id, side) of the sides painted plain: ``share`` of the visible wall length.
+
+    Whole groups of sides with the same :func:`side_key` are taken in an order
+    drawn from the stream ``[seed, 43]`` until their length reaches ``share``
+    of the total.
+    """
+    if share <= 0:
+        return set()
+    groups: Dict[Tuple[int, ...], List[Tuple[int, int, float]]] = {}
+    total = 0.0
+    for wall in layout.walls:
+        for side, space in ((0, wall.left), (1, wall.right)):
+            if space == OUTSIDE:
+                continue
+            groups.setdefault(side_key(layout, wall, side, twins), []).append(
+                (wall.index, side, wall.length_m))
+            total += wall.length_m
+    keys = sorted(groups)
+    rng = np.random.default_rng([seed, 43])
+    chosen: set = set()
+    length = 0.0
+    for k in rng.permutation(len(keys)):
+        if length >= share * total - 1e-9:
+            break
+        for wall_id, side, wall_len in groups[keys[int(k)]]:
+            chosen.add((wall_id, side))
+            length += wall_len
+    return chosen
+
+
+def _furniture_faces(rng: np.random.Generator, box: Box,
+                     h: int) -> Tuple[List[np.ndarray], np.ndarray]:
+    """Outer textures of a box's four sides (full wall-height strips) and its top colour."""
+    ppm = WALL_PPM
+    top = h - int(round(box.height_m * ppm))
+    base = _colour(rng, (0.1, 0.45), (0.3, 0.8))
+    top_colour = np.clip(base * np.float32(1.12) + 6.0, 0, 255).astype(np.float32)
+    sizes = [box.x1 - box.x0, box.y1 - box.y0, box.x1 - box.x0, box.y1 - box.y0]
+    faces = []
+    for k, length in enumerate(sizes):
+        w = max(1, int(math.ceil(length * ppm)))
+        img = np.empty((h, w, 3), np.float32)
+        img[:] = base
+        grain = _noise(rng, h, w, ((3, 4.0),)) + _noise(rng, h, max(w, 1), ((40, 5.0),))
+        img += grain[..., None]
+        front = k == 0 or length > 0.55  # narrow ends of the box stay plain
+        if box.kind == 'shelf' and front:
+            board = base * np.float32(0.8)
+            y = top
+            while y < h - 12:
+                img[y:y + 3] = board
+                gap = int(rng.uniform(0.3, 0.42) * ppm)
+                x = 3
+                while x < w - 3 and y + gap < h:
+                    bw = int(rng.integers(2, 6))
+                    bh = int(gap * rng.uniform(0.6, 0.95))
+                    if rng.random() < 0.85:
+                        img[y + gap - bh:y + gap, x:x + bw] = _colour(rng, (0.2, 0.9),
+                                                                      (0.2, 0.9))
+                    x += bw + int(rng.integers(0, 2))
+                y += gap
+            img[:, :3] = board
+            img[:, w - 3:] = board
+        elif front:
+            doors = max(1, int(round(length / 0.45)))
+            for d in range(1, doors):
+                x = int(d * w / doors)
+                img[top:, x - 1:x + 1] *= np.float32(0.55)
+            handle_y = top + int(0.12 * ppm) if box.kind == 'cabinet' else h - int(1.0 * ppm)
+            for d in range(doors):
+                x = int((d + 0.5) * w / doors) + (6 if d % 2 else -8)
+                cv2.rectangle(img, (x, handle_y), (x + 2, handle_y + 10), (45.0, 45.0, 50.0),
+                              -1)
+        img[h - int(0.06 * ppm):] = base * np.float32(0.45)  # plinth
+        img[top:top + 2] = top_colour * np.float32(0.9)
+        img[:top] = top_colour  # above the box: never seen from outside
+        faces.append(img)
+    return faces, top_colour
+
+
+def build_world(layout: Layout, seed: int, options: Optional[SimOptions] = None) -> World:
+    """
+    Paint every texture of ``layout`` from ``seed`` and pack them into a :class:`World`.
+
+    ``options`` (default :class:`SimOptions`: the original textures) adds
+    plain walls, look-alike rooms and furniture boxes (extra segments after
+    the layout's walls, in the order of :func:`furniture.place_furniture`).
+    """
+    options = options or SimOptions()
     rng = np.random.default_rng([seed, 7])
     painter = _WallPainter(layout, rng)
+    pairs = lookalike_rooms(layout, seed, options.lookalike_pairs)
+    twins = {b: a for a, b in pairs}
+    for a, b in pairs:
+        painter.paint[b] = painter.paint[a].copy()
+    plain = plain_sides(layout, seed, options.plain_wall_share, twins)
     patches: List[np.ndarray] = []
     owners: List[Optional[Tuple[int, int]]] = []
     for wall in layout.walls:
         for side, space in ((0, wall.left), (1, wall.right)):
             if space == OUTSIDE:
                 continue
-            img = painter.paint_side(wall, side)
+            if pairs:  # each side its own stream, so look-alike sides paint alike
+                painter.rng = np.random.default_rng(
+                    [seed, 47, *side_key(layout, wall, side, twins)])
+            img = painter.paint_side(wall, side, (wall.index, side) in plain)
             # Baked lighting: walls facing a fixed direction are a little brighter.
             d = np.subtract(wall.p1, wall.p0) / max(wall.length_m, 1e-9)
             normal = (-d[1], d[0]) if side == 0 else (d[1], -d[0])
@@ -435,8 +650,32 @@ def build_world(layout: Layout, seed: int) -> World:
             corner = 1.0 - 0.12 * np.exp(-rows / 0.03) - 0.15 * np.exp(-(1 - rows) / 0.03)
             patches.append(img * light * corner)
             owners.append((wall.index, side))
-    floor = _plane_texture(layout, rng, ceiling=False)
-    ceiling = _plane_texture(layout, rng, ceiling=True)
+    if pairs:
+        painter.rng = rng
+    floor = _plane_texture(layout, rng, ceiling=False, copies=pairs)
+    ceiling = _plane_texture(layout, rng, ceiling=True, copies=pairs)
+    boxes = place_furniture(layout, seed, options.furniture_per_room)
+    segments = [(w.p0, w.p1, w.z0, w.z1) for w in layout.walls]
+    if boxes:
+        box_rng = np.random.default_rng([seed, 53])
+        h = int(round(layout.spec.wall_height_m * WALL_PPM))
+        for box in boxes:
+            faces, top_colour = _furniture_faces(box_rng, box, h)
+            for (p0, p1), face in zip(box.segments(), faces):
+                index = len(segments)
+                segments.append((p0, p1, 0.0, box.height_m))
+                d = np.subtract(p1, p0) / max(math.dist(p0, p1), 1e-9)
+                light = 0.86 + 0.12 * (0.5 + 0.5 * (0.6 * d[1] - 0.8 * d[0]))
+                inner = np.empty_like(face)
+                inner[:] = top_colour
+                patches += [inner, face * np.float32(light)]
+                owners += [(index, 0), (index, 1)]
+            # The floor under the box shows through its open top: paint it the top colour.
+            ppm = PLANE_PPM
+            c0, c1 = int(round(box.x0 * ppm)), int(round(box.x1 * ppm))
+            r0 = int(round((layout.depth_m - box.y1) * ppm))
+            r1 = int(round((layout.depth_m - box.y0) * ppm))
+            floor[r0:r1, c0:c1] = top_colour
     patches += [floor, ceiling]
     owners += [None, None]
     sizes = [(p.shape[1] + 2 * PAD, p.shape[0] + 2 * PAD) for p in patches]
@@ -444,7 +683,7 @@ def build_world(layout: Layout, seed: int) -> World:
     step = 2 ** (MIP_LEVELS - 1)
     atlas_h = int(math.ceil(total_h / step) * step)
     atlas = np.zeros((atlas_h, ATLAS_WIDTH, 3), np.uint8)
-    strip_origin = np.zeros((len(layout.walls), 2, 2))
+    strip_origin = np.zeros((len(segments), 2, 2))
     floor_origin = ceiling_origin = (0.0, 0.0)
     for patch, owner, (x, y) in zip(patches, owners, positions):
         padded = cv2.copyMakeBorder(np.clip(patch, 0, 255).astype(np.uint8), PAD, PAD, PAD, PAD,
@@ -463,12 +702,11 @@ def build_world(layout: Layout, seed: int) -> World:
         prev = levels[-1]
         levels.append(cv2.resize(prev, (prev.shape[1] // 2, prev.shape[0] // 2),
                                  interpolation=cv2.INTER_AREA))
-    walls = layout.walls
     return World(
-        p0=np.array([w.p0 for w in walls], np.float64),
-        p1=np.array([w.p1 for w in walls], np.float64),
-        z0=np.array([w.z0 for w in walls], np.float64),
-        z1=np.array([w.z1 for w in walls], np.float64),
+        p0=np.array([s[0] for s in segments], np.float64),
+        p1=np.array([s[1] for s in segments], np.float64),
+        z0=np.array([s[2] for s in segments], np.float64),
+        z1=np.array([s[3] for s in segments], np.float64),
         ceiling_m=layout.spec.wall_height_m,
         atlas_levels=levels,
         wall_ppm=WALL_PPM,

@@ -7,11 +7,12 @@ degrees (0 = +x_px, clockwise), see :mod:`unav_ros.geometry`.
 
 from dataclasses import dataclass
 import math
-from typing import List, Sequence, Tuple
+from typing import List, Optional, Sequence, Set, Tuple
 
 import networkx as nx
 import numpy as np
 
+from unav_ros.sim.furniture import Box, box_distance
 from unav_ros.sim.layout import Layout
 
 
@@ -97,20 +98,66 @@ def mapping_tour(layout: Layout) -> List[Tuple[Tuple[float, float], bool]]:
     return [(layout.nodes[n], n.startswith('room')) for n in mapping_tour_nodes(layout)]
 
 
+def _room_of(node: str) -> int:
+    """Space id of a room node name ('room7', 'room7_far')."""
+    return int(node[4:].split('_')[0])
+
+
+def _room_choices(layout: Layout, rng: np.random.Generator, counts: Tuple[int, int],
+                  obstacles: Sequence[Box]):
+    """
+    Per room: which of its stand / far nodes get a panorama, and an optional third point.
+
+    One panorama: the stand or the far point; two: both; three: both and a
+    free point in the room at least 1.2 m from them, 0.8 m from the walls and
+    0.5 m from ``obstacles``.
+    """
+    chosen: Set[str] = set()
+    extra = {}
+    for space in layout.spaces:
+        if space.kind != 'room' or f'room{space.index}' not in layout.nodes:
+            continue
+        stand, far = f'room{space.index}', f'room{space.index}_far'
+        n = int(rng.integers(counts[0], counts[1] + 1))
+        if n == 1:
+            chosen.add(stand if rng.random() < 0.5 else far)
+            continue
+        chosen.update((stand, far))
+        if n < 3:
+            continue
+        x0, y0, x1, y1 = space.rects[0]
+        for _ in range(300):
+            p = (float(rng.uniform(x0 + 0.8, x1 - 0.8)), float(rng.uniform(y0 + 0.8, y1 - 0.8)))
+            if (min(math.dist(p, layout.nodes[stand]), math.dist(p, layout.nodes[far])) >= 1.2
+                    and wall_distance(layout, p) >= 0.8 and box_distance(p, obstacles) >= 0.5):
+                extra[far] = np.asarray(p)
+                break
+    return chosen, extra
+
+
 def mapping_poses(layout: Layout, rng: np.random.Generator, spacing_m: float,
                   zigzag_m: float = 0.35, height_m: float = 1.6,
-                  speed_m_s: float = 1.0, min_separation_m: float = 1.0) -> List[CameraPose]:
+                  speed_m_s: float = 1.0, min_separation_m: float = 1.0,
+                  room_panoramas: Optional[Tuple[int, int]] = None,
+                  room_rng: Optional[np.random.Generator] = None,
+                  obstacles: Sequence[Box] = ()) -> List[CameraPose]:
     """
     Panorama poses along :func:`mapping_tour_nodes`, in the order they are walked.
 
     Corridors (and the dead end) get a panorama every ``spacing_m`` on their
     first traversal, zig-zagging ``zigzag_m`` across the centre line; every
-    room gets two (where a person stands and a point across the room), the
-    dead end one at its end. A pose closer than ``min_separation_m`` to an
-    earlier one is dropped. The panorama looks along the walking direction
-    (yaw) with a few degrees of wobble; stamps are the walking time at
-    ``speed_m_s``.
+    room gets two (where a person stands and a point across the room), or,
+    with ``room_panoramas`` (min, max), a number drawn from that range
+    (``room_rng``; see :func:`_room_choices`; the third keeps 0.5 m from the
+    ``obstacles``); the dead end one at its end. A pose closer than
+    ``min_separation_m`` to an earlier one is dropped. The panorama looks
+    along the walking direction (yaw) with a few degrees of wobble; stamps are
+    the walking time at ``speed_m_s``.
     """
+    chosen, extra = None, {}
+    if room_panoramas is not None:
+        chosen, extra = _room_choices(layout, room_rng if room_rng is not None else rng,
+                                      room_panoramas, obstacles)
     nodes = mapping_tour_nodes(layout)
     samples: List[Tuple[np.ndarray, float, float, bool]] = []  # xy, heading, arc, zigzag
     walked = set()
@@ -125,8 +172,10 @@ def mapping_poses(layout: Layout, rng: np.random.Generator, spacing_m: float,
         first = edge not in walked
         walked.add(edge)
         if _is_room_node(a) or _is_room_node(b):
-            if b.startswith('room') and b not in visited:
+            if b.startswith('room') and b not in visited and (chosen is None or b in chosen):
                 samples.append((pb, heading, arc + length, False))
+            if b in extra and b not in visited:
+                samples.append((extra[b], heading, arc + length, False))
             carry = spacing_m / 2.0
         elif first:
             d = spacing_m - carry
@@ -163,8 +212,16 @@ def mapping_poses(layout: Layout, rng: np.random.Generator, spacing_m: float,
 
 def query_points(layout: Layout, rng: np.random.Generator, count: int,
                  avoid: Sequence[Tuple[float, float]], clearance_m: float = 0.6,
-                 min_separation_m: float = 2.0) -> List[Tuple[float, float]]:
-    """Draw test points in free space, away from walls, ``avoid`` points and each other."""
+                 min_separation_m: float = 2.0, min_avoid_m: float = 0.5,
+                 max_avoid_m: Optional[float] = None,
+                 obstacles: Sequence[Box] = ()) -> List[Tuple[float, float]]:
+    """
+    Draw test points in free space, away from walls, ``avoid`` points and each other.
+
+    A point is at least ``clearance_m`` from walls and ``obstacles``, at
+    least ``min_avoid_m`` from every ``avoid`` point and, with
+    ``max_avoid_m``, at most that far from the nearest one.
+    """
     rects = [(r, s.kind) for s in layout.spaces for r in s.rects]
     areas = np.array([(r[2] - r[0]) * (r[3] - r[1]) for r, _ in rects])
     points: List[Tuple[float, float]] = []
@@ -175,11 +232,15 @@ def query_points(layout: Layout, rng: np.random.Generator, count: int,
         p = (float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1)))
         if wall_distance(layout, p) < clearance_m:
             continue
-        if any(math.dist(p, a) < 0.5 for a in avoid):
+        if any(math.dist(p, a) < min_avoid_m for a in avoid):
             continue
         if any(math.dist(p, q) < min_separation_m for q in points):
             continue
         if not _inside_any(layout, p):
+            continue
+        if max_avoid_m is not None and min(math.dist(p, a) for a in avoid) > max_avoid_m:
+            continue
+        if obstacles and box_distance(p, obstacles) < clearance_m:
             continue
         points.append(p)
     return points
