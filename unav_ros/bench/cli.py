@@ -26,6 +26,9 @@ BENCHMARKS = {
                     'unguided localization time and accuracy on a synthetic walk'),
     'tracking': ('unav_ros.bench.tracking',
                  'raw fixes vs tracked poses on seeded synthetic walks, and kidnapping'),
+    'floorplan': ('unav_ros.bench.floorplan',
+                  'boundary extraction (wall recall, precision) and navigation graph '
+                  '(components, routes, bad edges) on clean and architect-style plans'),
     'voice': ('unav_ros.voice.bench', 'voice command accuracy and latency per utterance'),
 }
 

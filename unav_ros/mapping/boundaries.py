@@ -1,9 +1,13 @@
 """
 Boundaries: wall segments extracted from the floor-plan image, then edited by hand.
 
-Extraction (walls dark on light): threshold (Otsu unless given), drop small blobs
-(text, symbols), thin the wall mask to one-pixel centre lines (Zhang-Suen), find
-line segments (probabilistic Hough), merge collinear pieces.
+Extraction (walls dark on light, :func:`extract_boundaries`): threshold (Otsu
+unless given); keep the strokes wider than a drawing line (an opening drops text,
+door swings, fixtures, dimension lines) and fill the band between two close
+parallel thin lines (walls drawn as two lines, windows); drop small blobs; thin
+the wall mask to one-pixel centre lines (Zhang-Suen), find line segments
+(probabilistic Hough), merge collinear pieces, and move their ends to where the
+wall's stroke ends (less half its width).
 
 Edit file (JSON, written by the map editor too)::
 
@@ -33,18 +37,118 @@ class BoundaryError(ValueError):
     """A floor plan or edit file cannot be used; the message names the file."""
 
 
-def wall_mask(gray: np.ndarray, threshold: Optional[int] = None,
-              min_blob_px: int = 40) -> np.ndarray:
-    """Return the uint8 {0, 1} mask of dark wall pixels, small blobs removed."""
+def ink_mask(gray: np.ndarray, threshold: Optional[int] = None) -> np.ndarray:
+    """Return the uint8 {0, 1} mask of dark pixels (Otsu's threshold unless given)."""
     if threshold is None:
         _, mask = cv2.threshold(gray, 0, 1, cv2.THRESH_BINARY_INV | cv2.THRESH_OTSU)
-    else:
-        mask = (gray < threshold).astype(np.uint8)
+        return mask
+    return (gray < threshold).astype(np.uint8)
+
+
+def drop_small_blobs(mask: np.ndarray, min_blob_px: int = 40) -> np.ndarray:
+    """Remove the connected parts of a {0, 1} mask smaller than ``min_blob_px``."""
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     diag = np.hypot(stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT])
     keep = (stats[:, cv2.CC_STAT_AREA] >= min_blob_px) & (diag >= math.sqrt(min_blob_px) * 2)
     keep[0] = False
     return keep[labels].astype(np.uint8)
+
+
+def wall_mask(gray: np.ndarray, threshold: Optional[int] = None, min_blob_px: int = 40,
+              line_px: int = 2, band_px: float = 14.0, min_band_px: float = 16.0) -> np.ndarray:
+    """
+    Return the uint8 {0, 1} mask of wall pixels of a plan (walls dark on light).
+
+    Enclosed gaps no wider than ``band_px`` and at least ``min_band_px`` across
+    are filled first (the inside of a wall drawn as two lines, of a window
+    between its faces and glass; not the inside of a letter). Walls
+    are then the strokes wider than ``line_px`` (a morphological opening removes
+    the thin lines of text, door swings, fixtures and dimensions), plus the band
+    between two parallel thin lines at most ``band_px`` apart that run side by
+    side for at least ``min_band_px`` (such walls left open at an end). Small
+    blobs left over (pieces of letters) are removed.
+    """
+    ink = fill_thin_holes(ink_mask(gray, threshold), band_px / 2.0, min_band_px)
+    k = int(line_px) + 1
+    thick = cv2.morphologyEx(ink, cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
+    lines = ink & (1 - cv2.dilate(thick, np.ones((3, 3), np.uint8)))
+    return drop_small_blobs(thick | line_bands(lines, band_px, min_band_px), min_blob_px)
+
+
+def fill_thin_holes(mask: np.ndarray, max_half_width_px: float,
+                    min_extent_px: float = 0.0) -> np.ndarray:
+    """
+    Fill the enclosed gaps of a {0, 1} mask no wider than ``2 * max_half_width_px``.
+
+    The inside of a wall drawn as two lines, or a window's, is such a gap; a
+    room, a corridor or a doorway's space is wider somewhere and stays. Gaps
+    whose bounding box is smaller than ``min_extent_px`` (diagonal), such as
+    the inside of a printed letter, stay too, and so do gaps that once filled
+    make a stroke wider than ``2 * max_half_width_px + 2`` with the lines round
+    them (the strip between a wall and a dimension line drawn beside it).
+    """
+    from scipy import ndimage
+    free = (1 - mask).astype(np.uint8)
+    n, labels = cv2.connectedComponents(free, connectivity=4)
+    if n <= 1:
+        return mask
+    dist = cv2.distanceTransform(free, cv2.DIST_L2, 3)
+    widest = ndimage.maximum(dist, labels, index=np.arange(n))
+    stats = cv2.connectedComponentsWithStats(free, connectivity=4)[2]
+    extent = np.hypot(stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT])
+    fill = (widest <= max_half_width_px) & (extent >= min_extent_px)
+    fill[0] = False
+    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    fill[border] = False
+    # filled, a gap and the lines round it must still be no thicker than a wall (the strip
+    # between a wall and a dimension line beside it is not the inside of a wall)
+    filled = (mask | fill[labels]).astype(np.uint8)
+    thickness = ndimage.maximum(cv2.distanceTransform(filled, cv2.DIST_L2, 3), labels,
+                                index=np.arange(n))
+    fill &= thickness <= max_half_width_px + 1.0
+    return (mask | fill[labels]).astype(np.uint8)
+
+
+def line_bands(lines: np.ndarray, band_px: float, min_band_px: float,
+               angle_deg: float = 3.0) -> np.ndarray:
+    """
+    Fill the band between each two parallel line segments of a thin-line mask.
+
+    Segments (probabilistic Hough, at least ``min_band_px`` long) that are
+    parallel within ``angle_deg``, ``1.5`` to ``band_px`` apart and overlap for
+    ``min_band_px`` along their direction give the quadrilateral between their
+    overlapping parts.
+    """
+    out = np.zeros_like(lines)
+    found = cv2.HoughLinesP(lines * 255, rho=1, theta=math.pi / 360,
+                            threshold=max(4, int(min_band_px // 2)),
+                            minLineLength=int(min_band_px), maxLineGap=2)
+    if found is None or len(found) < 2:
+        return out
+    segs = found.reshape(-1, 2, 2).astype(np.float64)
+    d = segs[:, 1] - segs[:, 0]
+    length = np.linalg.norm(d, axis=1)
+    u = d / np.maximum(length[:, None], 1e-9)
+    i, j = np.triu_indices(len(segs), k=1)
+    parallel = np.abs(np.einsum('ij,ij->i', u[i], u[j])) >= math.cos(math.radians(angle_deg))
+    i, j = i[parallel], j[parallel]
+    n = np.stack([-u[i, 1], u[i, 0]], axis=1)
+    mid_j = segs[j].mean(axis=1)
+    sep = np.abs(np.einsum('ij,ij->i', mid_j - segs[i, 0], n))
+    ok = (sep >= 1.5) & (sep <= band_px)
+    i, j, n = i[ok], j[ok], n[ok]
+    ti = np.stack([np.zeros(len(i)), length[i]], axis=1)
+    tj = np.einsum('kij,kj->ki', segs[j] - segs[i, 0][:, None], u[i])
+    lo = np.maximum(ti.min(axis=1), tj.min(axis=1))
+    hi = np.minimum(ti.max(axis=1), tj.max(axis=1))
+    ok = hi - lo >= min_band_px
+    for a, b, lo_k, hi_k, nk in zip(i[ok], j[ok], lo[ok], hi[ok], n[ok]):
+        base, along = segs[a, 0], u[a]
+        off = float(np.dot(segs[b].mean(axis=0) - base, nk))
+        quad = np.array([base + lo_k * along, base + hi_k * along,
+                         base + hi_k * along + off * nk, base + lo_k * along + off * nk])
+        cv2.fillConvexPoly(out, np.round(quad).astype(np.int32), 1)
+    return out
 
 
 def thin(mask: np.ndarray, max_iterations: int = 100) -> np.ndarray:
@@ -74,8 +178,16 @@ def thin(mask: np.ndarray, max_iterations: int = 100) -> np.ndarray:
 
 
 def merge_collinear(segments: np.ndarray, angle_deg: float = 4.0, offset_px: float = 2.5,
-                    gap_px: float = 4.0) -> np.ndarray:
-    """Merge segments lying on one line whose extents overlap or nearly touch."""
+                    gap_px: float = 4.0, mask: Optional[np.ndarray] = None,
+                    max_gap_px: float = 40.0, ink_share: float = 0.9) -> np.ndarray:
+    """
+    Merge segments lying on one line whose extents overlap or nearly touch.
+
+    With a wall ``mask``, pieces up to ``max_gap_px`` apart also merge when at
+    least ``ink_share`` of the line between them is wall (thinning breaks a
+    centre line where a wall's stroke changes, e.g. at a window); a door's gap
+    is paper and stays open.
+    """
     segs = list(np.asarray(segments, np.float64).reshape(-1, 2, 2))
     segs.sort(key=lambda s: -np.linalg.norm(s[1] - s[0]))
     out = []
@@ -102,6 +214,12 @@ def merge_collinear(segments: np.ndarray, angle_deg: float = 4.0, offset_px: flo
         while grew:
             grew = False
             hit = ~merged & (lo_c <= hi + gap_px) & (hi_c >= lo - gap_px)
+            if mask is not None and not hit.any():
+                near = ~merged & (lo_c <= hi + max_gap_px) & (hi_c >= lo - max_gap_px)
+                for k in np.nonzero(near)[0]:
+                    a, b = (hi, lo_c[k]) if lo_c[k] > hi else (hi_c[k], lo)
+                    if _ink_along(mask, seed[0] + a * u, seed[0] + b * u) >= ink_share:
+                        hit[k] = True
             if hit.any():
                 lo, hi = min(lo, lo_c[hit].min()), max(hi, hi_c[hit].max())
                 merged |= hit
@@ -113,26 +231,80 @@ def merge_collinear(segments: np.ndarray, angle_deg: float = 4.0, offset_px: flo
     return np.array(out, np.float64).reshape(-1, 2, 2)
 
 
+def _ink_along(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Share of the pixels on the line a->b that are set in ``mask`` (1 for a point)."""
+    n = max(2, int(np.ceil(np.linalg.norm(b - a))) + 1)
+    px = np.round(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)).astype(int)
+    h, w = mask.shape
+    ok = (px[:, 0] >= 0) & (px[:, 0] < w) & (px[:, 1] >= 0) & (px[:, 1] < h)
+    return float((mask[px[ok, 1], px[ok, 0]] > 0).sum() / n)
+
+
 def extract_boundaries(floorplan_bgr: np.ndarray, threshold: Optional[int] = None,
-                       min_length_px: int = 8) -> np.ndarray:
-    """Return wall centre-line segments (B, 2, 2) in floor-plan pixels."""
+                       min_length_px: int = 8,
+                       meters_per_pixel: Optional[float] = None) -> np.ndarray:
+    """
+    Return wall centre-line segments (B, 2, 2) in floor-plan pixels.
+
+    With ``meters_per_pixel`` the two-line bands of :func:`wall_mask` are sized
+    in metres (walls up to 0.35 m thick, drawn side by side for 0.45 m);
+    without it, in pixels for a plan of about 2.5 cm per pixel.
+    """
     gray = floorplan_bgr
     if gray.ndim == 3:
         gray = cv2.cvtColor(gray, cv2.COLOR_BGR2GRAY)
-    mask = wall_mask(gray, threshold)
+    band_px, min_band_px = 14.0, 18.0
+    if meters_per_pixel:
+        band_px, min_band_px = 0.35 / meters_per_pixel, 0.45 / meters_per_pixel
+    mask = wall_mask(gray, threshold, band_px=band_px, min_band_px=min_band_px)
     skeleton = thin(mask)
     lines = cv2.HoughLinesP(skeleton * 255, rho=1, theta=math.pi / 360,
                             threshold=max(4, min_length_px // 2), minLineLength=min_length_px,
                             maxLineGap=2)
     if lines is None:
         return np.zeros((0, 2, 2))
-    segs = merge_collinear(lines.reshape(-1, 2, 2).astype(np.float64))
+    segs = merge_collinear(lines.reshape(-1, 2, 2).astype(np.float64), mask=mask)
     keep = np.linalg.norm(segs[:, 1] - segs[:, 0], axis=1) >= min_length_px
-    # thinning shortens walls at junctions by about half their thickness: grow them back
-    half = float(np.median(cv2.distanceTransform(mask, cv2.DIST_L2, 3)[skeleton > 0]))
-    segs = extend_segments(segs[keep], half + 1.0)
-    LOG.info('boundaries: %d Hough segments merged into %d (ends grown %.1f px)', len(lines),
-             len(segs), half + 1.0)
+    segs = fit_ends(segs[keep], mask)
+    LOG.info('boundaries: %d Hough segments merged into %d', len(lines), len(segs))
+    return segs
+
+
+def fit_ends(segments: np.ndarray, mask: np.ndarray, max_grow_px: float = 20.0) -> np.ndarray:
+    """
+    Move each end of each centre line to where the wall stroke ends, less half its width.
+
+    Thinning shortens a wall at its free ends and junctions by about half its
+    width; a wall drawn to its end reaches half its width past the centre
+    line's end (a drawn wall is a rectangle round its centre line), so the end
+    is the last wall pixel along the line, less the stroke's half width there
+    (measured by the distance transform). Ends move by at most ``max_grow_px``.
+    """
+    segs = np.asarray(segments, np.float64).reshape(-1, 2, 2).copy()
+    if not len(segs):
+        return segs
+    dist = cv2.distanceTransform(mask, cv2.DIST_L2, 3)
+    h, w = mask.shape
+    steps = np.arange(0.0, max_grow_px + 0.5, 0.5)
+    for s in segs:
+        d = s[1] - s[0]
+        length = np.linalg.norm(d)
+        if length < 1e-9:
+            continue
+        u = d / length
+        mid = s.mean(axis=0)
+        x, y = np.round(mid).astype(int)
+        half = float(dist[min(max(y, 0), h - 1), min(max(x, 0), w - 1)]) if 0 <= x < w and \
+            0 <= y < h else 1.0
+        for end, sign in ((0, -1.0), (1, 1.0)):
+            pts = s[end] + sign * steps[:, None] * u
+            px = np.round(pts).astype(int)
+            inside = (px[:, 0] >= 0) & (px[:, 0] < w) & (px[:, 1] >= 0) & (px[:, 1] < h)
+            ink = np.zeros(len(px), bool)
+            ink[inside] = mask[px[inside, 1], px[inside, 0]] > 0
+            run = int(np.argmin(ink)) if not ink.all() else len(ink)
+            last = steps[run - 1] if run > 0 else 0.0
+            s[end] = s[end] + sign * (last - max(half - 0.5, 0.0)) * u
     return segs
 
 

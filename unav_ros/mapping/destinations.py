@@ -81,18 +81,28 @@ def _sees(centres: np.ndarray, point: np.ndarray, walls: np.ndarray) -> np.ndarr
     return ~hit.reshape(f, w).any(axis=1)
 
 
+def nearest_visible(point_px, centres_px: np.ndarray, walls_px: np.ndarray) -> int:
+    """Index of the centre nearest ``point_px`` with no wall in between; -1 if none sees it."""
+    centres = np.asarray(centres_px, np.float64).reshape(-1, 2)
+    if not len(centres):
+        return -1
+    point = np.asarray(point_px, np.float64)
+    order = np.argsort(np.linalg.norm(centres - point, axis=1))
+    clear = _sees(centres[order], point, np.asarray(walls_px, np.float64).reshape(-1, 2, 2))
+    return int(order[np.argmax(clear)]) if clear.any() else -1
+
+
 def _nearest_visible_view(entry: Dict, frames: List[str], rows_of: Dict[str, List[int]],
                           centres: np.ndarray, views: Views, walls: np.ndarray) -> int:
     if not len(centres):
         raise DestinationError(f'destination {entry["name"]!r}: the map has no views')
     point = np.array([entry['x_px'], entry['y_px']])
-    order = np.argsort(np.linalg.norm(centres - point, axis=1))
-    clear = _sees(centres[order], point, walls)
-    if not clear.any():
+    k = nearest_visible(point, centres, walls)
+    if k < 0:
         raise DestinationError(f'destination {entry["name"]!r} at ({point[0]:.0f}, '
                                f'{point[1]:.0f}) px: no mapping frame sees it without a wall '
                                f'in between; give its "view"')
-    frame = frames[int(order[np.argmax(clear)])]
+    frame = frames[k]
     rows = rows_of[frame]
     dx, dy = point - views.positions_px[rows[0]]
     bearing = math.degrees(math.atan2(dy, dx)) if math.hypot(dx, dy) > 1e-9 else 0.0

@@ -394,8 +394,16 @@ def navigable_graph(views: Views, boundaries_px: np.ndarray, meters_per_pixel: f
     the graph pass through door gaps that no straight line between two reference
     positions clears.
     """
+    return graph_over_positions(mapfile.reference_positions_px(views), boundaries_px,
+                                meters_per_pixel, clearance_m, max_edge_m)
+
+
+def graph_over_positions(positions_px: Dict[str, Tuple[float, float]], boundaries_px: np.ndarray,
+                         meters_per_pixel: float, clearance_m: float,
+                         max_edge_m: Optional[float]) -> nx.Graph:
+    """:func:`navigable_graph` over named floor-plan positions instead of a map's views."""
     positions = {**door_waypoints(boundaries_px, meters_per_pixel, clearance_m=clearance_m),
-                 **mapfile.reference_positions_px(views)}
+                 **positions_px}
     return build_navigable_graph(positions, boundaries_px, meters_per_pixel, clearance_m,
                                  max_edge_m)
 

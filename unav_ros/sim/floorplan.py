@@ -8,6 +8,7 @@ import numpy as np
 
 from unav_ros.geometry import FloorPlanFrame
 from unav_ros.sim.layout import Layout
+from unav_ros.sim.plan_architect import draw_architect_plan
 
 WALL_THICKNESS_M = 0.15
 PAPER = 250
@@ -26,10 +27,23 @@ def plan_size_px(layout: Layout) -> Tuple[int, int]:
     return int(round(layout.width_m / mpp)), int(round(layout.depth_m / mpp))
 
 
-def draw_floorplan(layout: Layout) -> np.ndarray:
-    """Greyscale floor plan: thick walls, door swings and room labels in grey."""
+PLAN_STYLES = ('clean', 'architect')
+
+
+def draw_floorplan(layout: Layout, style: str = 'clean', seed: int = 0) -> np.ndarray:
+    """
+    Greyscale floor plan of ``layout`` in ``style``.
+
+    'clean': dark walls 0.15 m thick, door swings and room labels in light grey.
+    'architect': :mod:`unav_ros.sim.plan_architect` (varying wall thickness,
+    windows, swings, names and dimensions, fixtures in black; drawn from ``seed``).
+    """
     frame = plan_frame(layout)
     w, h = plan_size_px(layout)
+    if style == 'architect':
+        return draw_architect_plan(layout, frame, (w, h), seed)
+    if style != 'clean':
+        raise ValueError(f'unknown floor-plan style {style!r}; choose from {PLAN_STYLES}')
     img = np.full((h, w), PAPER, np.uint8)
     half = WALL_THICKNESS_M / 2.0
     for wall in layout.walls:
