@@ -354,7 +354,8 @@ class EditorSession:
             if image is None:
                 raise RequestError(f'{self.data.floorplan_path}: cannot be read', 500)
             self._extracted = extract_boundaries(image, self.config['wall_threshold'],
-                                                 self.config['min_wall_px'])
+                                                 self.config['min_wall_px'],
+                                                 self.data.meters_per_pixel)
         return self._extracted
 
     def save_edits(self, body: Any) -> Dict:

@@ -45,47 +45,53 @@ def ink_mask(gray: np.ndarray, threshold: Optional[int] = None) -> np.ndarray:
     return (gray < threshold).astype(np.uint8)
 
 
-def drop_small_blobs(mask: np.ndarray, min_blob_px: int = 40) -> np.ndarray:
-    """Remove the connected parts of a {0, 1} mask smaller than ``min_blob_px``."""
+def drop_small_blobs(mask: np.ndarray, min_blob_px: int = 40,
+                     min_extent_px: float = 0.0) -> np.ndarray:
+    """
+    Remove the connected parts of a {0, 1} mask smaller than ``min_blob_px``.
+
+    Parts whose bounding box is shorter than ``min_extent_px`` (diagonal) go too.
+    """
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     diag = np.hypot(stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT])
-    keep = (stats[:, cv2.CC_STAT_AREA] >= min_blob_px) & (diag >= math.sqrt(min_blob_px) * 2)
+    keep = ((stats[:, cv2.CC_STAT_AREA] >= min_blob_px)
+            & (diag >= max(math.sqrt(min_blob_px) * 2, min_extent_px)))
     keep[0] = False
     return keep[labels].astype(np.uint8)
 
 
 def wall_mask(gray: np.ndarray, threshold: Optional[int] = None, min_blob_px: int = 40,
-              line_px: int = 2, band_px: float = 14.0, min_band_px: float = 16.0) -> np.ndarray:
+              line_px: int = 2, band_px: float = 14.0, min_band_px: float = 18.0,
+              min_mark_px: float = 30.0) -> np.ndarray:
     """
     Return the uint8 {0, 1} mask of wall pixels of a plan (walls dark on light).
 
-    Enclosed gaps no wider than ``band_px`` and at least ``min_band_px`` across
-    are filled first (the inside of a wall drawn as two lines, of a window
-    between its faces and glass; not the inside of a letter). Walls
+    Enclosed gaps no wider than ``band_px`` are filled first (the inside of a
+    wall drawn as two lines, of a window between its faces and glass). Walls
     are then the strokes wider than ``line_px`` (a morphological opening removes
     the thin lines of text, door swings, fixtures and dimensions), plus the band
     between two parallel thin lines at most ``band_px`` apart that run side by
-    side for at least ``min_band_px`` (such walls left open at an end). Small
-    blobs left over (pieces of letters) are removed.
+    side for at least ``min_band_px`` (such walls left open at an end). Marks
+    left standing alone that are smaller than ``min_mark_px`` across (filled
+    letters, small symbols) are removed: walls join into larger parts.
     """
-    ink = fill_thin_holes(ink_mask(gray, threshold), band_px / 2.0, min_band_px)
+    ink = fill_thin_holes(ink_mask(gray, threshold), band_px / 2.0)
     k = int(line_px) + 1
     thick = cv2.morphologyEx(ink, cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
     lines = ink & (1 - cv2.dilate(thick, np.ones((3, 3), np.uint8)))
-    return drop_small_blobs(thick | line_bands(lines, band_px, min_band_px), min_blob_px)
+    return drop_small_blobs(thick | line_bands(lines, band_px, min_band_px), min_blob_px,
+                            min_mark_px)
 
 
-def fill_thin_holes(mask: np.ndarray, max_half_width_px: float,
-                    min_extent_px: float = 0.0) -> np.ndarray:
+def fill_thin_holes(mask: np.ndarray, max_half_width_px: float) -> np.ndarray:
     """
     Fill the enclosed gaps of a {0, 1} mask no wider than ``2 * max_half_width_px``.
 
     The inside of a wall drawn as two lines, or a window's, is such a gap; a
-    room, a corridor or a doorway's space is wider somewhere and stays. Gaps
-    whose bounding box is smaller than ``min_extent_px`` (diagonal), such as
-    the inside of a printed letter, stay too, and so do gaps that once filled
-    make a stroke wider than ``2 * max_half_width_px + 2`` with the lines round
-    them (the strip between a wall and a dimension line drawn beside it).
+    room, a corridor or a doorway's space is wider somewhere and stays, and so
+    do gaps that once filled make a stroke wider than ``2 * max_half_width_px
+    + 2`` with the lines round them (the strip between a wall and a dimension
+    line drawn beside it).
     """
     from scipy import ndimage
     free = (1 - mask).astype(np.uint8)
@@ -94,9 +100,7 @@ def fill_thin_holes(mask: np.ndarray, max_half_width_px: float,
         return mask
     dist = cv2.distanceTransform(free, cv2.DIST_L2, 3)
     widest = ndimage.maximum(dist, labels, index=np.arange(n))
-    stats = cv2.connectedComponentsWithStats(free, connectivity=4)[2]
-    extent = np.hypot(stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT])
-    fill = (widest <= max_half_width_px) & (extent >= min_extent_px)
+    fill = widest <= max_half_width_px
     fill[0] = False
     border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
     fill[border] = False
@@ -246,28 +250,63 @@ def extract_boundaries(floorplan_bgr: np.ndarray, threshold: Optional[int] = Non
     """
     Return wall centre-line segments (B, 2, 2) in floor-plan pixels.
 
-    With ``meters_per_pixel`` the two-line bands of :func:`wall_mask` are sized
-    in metres (walls up to 0.35 m thick, drawn side by side for 0.45 m);
-    without it, in pixels for a plan of about 2.5 cm per pixel.
+    With ``meters_per_pixel`` the sizes of :func:`wall_mask` are in metres
+    (walls up to 0.35 m thick, two-line walls drawn side by side for 0.45 m,
+    free-standing marks under 0.75 m across are not walls); without it, in
+    pixels for a plan of about 2.5 cm per pixel.
     """
     gray = floorplan_bgr
     if gray.ndim == 3:
         gray = cv2.cvtColor(gray, cv2.COLOR_BGR2GRAY)
-    band_px, min_band_px = 14.0, 18.0
+    band_px, min_band_px, min_mark_px = 14.0, 18.0, 30.0
     if meters_per_pixel:
-        band_px, min_band_px = 0.35 / meters_per_pixel, 0.45 / meters_per_pixel
-    mask = wall_mask(gray, threshold, band_px=band_px, min_band_px=min_band_px)
+        band_px, min_band_px, min_mark_px = (v / meters_per_pixel for v in (0.35, 0.45, 0.75))
+    mask = wall_mask(gray, threshold, band_px=band_px, min_band_px=min_band_px,
+                     min_mark_px=min_mark_px)
     skeleton = thin(mask)
-    lines = cv2.HoughLinesP(skeleton * 255, rho=1, theta=math.pi / 360,
-                            threshold=max(4, min_length_px // 2), minLineLength=min_length_px,
-                            maxLineGap=2)
-    if lines is None:
+    lines = skeleton_lines(skeleton, min_length_px)
+    if not len(lines):
         return np.zeros((0, 2, 2))
-    segs = merge_collinear(lines.reshape(-1, 2, 2).astype(np.float64), mask=mask)
+    segs = merge_collinear(lines, mask=mask)
     keep = np.linalg.norm(segs[:, 1] - segs[:, 0], axis=1) >= min_length_px
     segs = fit_ends(segs[keep], mask)
     LOG.info('boundaries: %d Hough segments merged into %d', len(lines), len(segs))
     return segs
+
+
+def skeleton_lines(skeleton: np.ndarray, min_length_px: int) -> np.ndarray:
+    """
+    Line segments (N, 2, 2) of a one-pixel skeleton: probabilistic Hough, then the rest.
+
+    Hough misses short spurs (a 0.5 m wall between a corner and a door is a
+    dozen pixels); each connected piece of the skeleton pixels no Hough
+    segment covers that is straight (within 1 px of its fitted line) and at
+    least ``min_length_px`` long becomes a segment too.
+    """
+    lines = cv2.HoughLinesP(skeleton * 255, rho=1, theta=math.pi / 360,
+                            threshold=max(4, min_length_px // 2), minLineLength=min_length_px,
+                            maxLineGap=2)
+    found = np.zeros((0, 2, 2)) if lines is None else lines.reshape(-1, 2, 2).astype(np.float64)
+    covered = np.zeros_like(skeleton, dtype=np.uint8)
+    for p, q in found.astype(int):
+        cv2.line(covered, (int(p[0]), int(p[1])), (int(q[0]), int(q[1])), 1, 3)
+    rest = (skeleton > 0) & (covered == 0)
+    n, labels = cv2.connectedComponents(rest.astype(np.uint8), connectivity=8)
+    extra = []
+    for k in range(1, n):
+        ys, xs = np.nonzero(labels == k)
+        if len(xs) < min_length_px:
+            continue
+        pts = np.stack([xs, ys], axis=1).astype(np.float64)
+        centre = pts.mean(axis=0)
+        u = np.linalg.svd(pts - centre, full_matrices=False)[2][0]
+        t = (pts - centre) @ u
+        off = (pts - centre) @ np.array([-u[1], u[0]])
+        if np.abs(off).max() <= 1.0 and t.max() - t.min() >= min_length_px - 1:
+            extra.append([centre + t.min() * u, centre + t.max() * u])
+    if extra:
+        found = np.concatenate([found, np.array(extra)])
+    return found
 
 
 def fit_ends(segments: np.ndarray, mask: np.ndarray, max_grow_px: float = 20.0) -> np.ndarray:

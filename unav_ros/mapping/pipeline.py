@@ -139,7 +139,7 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
     if floorplan is not None:
         with rec.stage('boundaries'):
             boundaries = _boundaries(floorplan, config.boundary_edits, config.wall_threshold,
-                                     config.min_wall_px)
+                                     config.min_wall_px, config.meters_per_pixel)
         if T is not None:
             if config.destinations:
                 with rec.stage('destinations'):
@@ -378,8 +378,9 @@ def _describe_all(config: MapConfig, source: FrameSource, plans: Sequence[ViewPl
 
 
 def _boundaries(floorplan: np.ndarray, edits_path: Optional[Path], threshold: Optional[int],
-                min_wall_px: int) -> np.ndarray:
-    segs = boundary_stage.extract_boundaries(floorplan, threshold, min_wall_px)
+                min_wall_px: int, meters_per_pixel: Optional[float]) -> np.ndarray:
+    segs = boundary_stage.extract_boundaries(floorplan, threshold, min_wall_px,
+                                             meters_per_pixel)
     if edits_path is not None:
         segs = boundary_stage.apply_edits(segs, boundary_stage.read_edits(edits_path))
     return segs
@@ -431,7 +432,7 @@ def rebuild_navigation(map_dir: Path, boundary_edits: Optional[Path] = None,
     segs = data.boundaries_px
     if extract_boundaries:
         segs = _boundaries(_read_floorplan(data.floorplan_path), boundary_edits,
-                           wall_threshold, min_wall_px)
+                           wall_threshold, min_wall_px, data.meters_per_pixel)
     elif boundary_edits is not None:
         segs = boundary_stage.apply_edits(segs, boundary_stage.read_edits(boundary_edits))
     if destinations is not None:

@@ -147,8 +147,9 @@ def _fixtures(img, frame: FloorPlanFrame, layout: Layout, rng: np.random.Generat
                 ya = float(rng.uniform(y0 + 0.3, max(y0 + 0.31, y1 - 1.9)))
                 desk = [[xw, ya], [xw, ya + 1.6], [xw + s * 0.7, ya + 1.6], [xw + s * 0.7, ya]]
             cv2.polylines(img, [_px(frame, desk)], True, INK, 1, cv2.LINE_AA, _SHIFT)
-        if rng.random() < 0.5 and min(x1 - x0, y1 - y0) >= 3.5:  # a round table, 4 chairs
-            c = centre + np.array([0.0, -0.9])
+        table = rng.random() < 0.5
+        c = _table_place(layout, space, centre) if table else None
+        if c is not None:  # a round table with 4 chairs, clear of the room's label
             circle = [c + 0.45 * np.array([math.cos(t), math.sin(t)])
                       for t in np.linspace(0, 2 * math.pi, 24)]
             cv2.polylines(img, [_px(frame, circle)], True, INK, 1, cv2.LINE_AA, _SHIFT)
@@ -158,9 +159,28 @@ def _fixtures(img, frame: FloorPlanFrame, layout: Layout, rng: np.random.Generat
                 cv2.polylines(img, [_px(frame, chair)], True, INK, 1, cv2.LINE_AA, _SHIFT)
 
 
-def _labels(img, frame: FloorPlanFrame, layout: Layout) -> None:
+def _label_scale(layout: Layout) -> Tuple[float, float]:
+    """Font scale of the room names and the height in metres of one label line."""
     scale = 0.4 if layout.spec.meters_per_pixel >= 0.04 else 0.5
-    line_m = 22 * layout.spec.meters_per_pixel * scale / 0.5
+    return scale, 22 * layout.spec.meters_per_pixel * scale / 0.5
+
+
+def _table_place(layout: Layout, space, centre: np.ndarray):
+    """Centre of a table (1 m round with its chairs) beside the label, or None if none fits."""
+    x0, y0, x1, y1 = space.rects[0]
+    scale, line_m = _label_scale(layout)
+    (tw, _), _ = cv2.getTextSize(space.name.upper(), cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    half_w = tw * layout.spec.meters_per_pixel / 2.0
+    for off in ((0.0, -(line_m + 1.15)), (0.0, line_m + 1.15), (half_w + 1.15, 0.0),
+                (-(half_w + 1.15), 0.0)):
+        c = centre + np.array(off)
+        if x0 + 1.1 <= c[0] <= x1 - 1.1 and y0 + 1.1 <= c[1] <= y1 - 1.1:
+            return c
+    return None
+
+
+def _labels(img, frame: FloorPlanFrame, layout: Layout) -> None:
+    scale, line_m = _label_scale(layout)
     for space in layout.spaces[1:]:
         x0, y0, x1, y1 = space.rects[0]
         cx, cy = space.centre
