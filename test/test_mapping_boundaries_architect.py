@@ -1,4 +1,4 @@
-"""Boundary extraction on architect-style plans: text, swings, fixtures, windows, two-line walls."""
+"""Boundaries of architect-style plans: text, swings, fixtures, windows, two-line walls."""
 
 import cv2
 import numpy as np
@@ -14,8 +14,12 @@ MPP = 0.025
 
 
 def _crafted() -> np.ndarray:
-    """A 10 x 6 m plan at 2.5 cm/px: a thick outer wall with a window, a two-line inner wall
-    with a door gap and its swing, a room name, a desk drawn against a wall."""
+    """
+    Draw a 10 x 6 m plan at 2.5 cm/px.
+
+    A thick outer wall with a window, a two-line inner wall with a door gap
+    and its swing, a room name, a desk drawn against a wall.
+    """
     img = np.full((240, 400), 255, np.uint8)
     # outer box, 0.3 m thick, with a window (faces and glass as thin lines) at x 150-230 on top
     for (x0, y0), (x1, y1) in (((20, 20), (150, 20)), ((230, 20), (380, 20)),
@@ -102,8 +106,12 @@ def test_architect_plan_draws_what_it_says():
 
 @pytest.mark.parametrize('seed,size', [(0, 'small'), (1, 'small'), (2, 'medium')])
 def test_architect_plan_gives_the_walls_and_one_connected_graph(seed, size):
-    """Issue 22's targets: recall and precision >= 0.95, every destination reachable, no edge
-    outside the building or through a wall."""
+    """
+    Meet issue 22's targets on a generated architect plan.
+
+    Wall recall and precision >= 0.95, every destination reachable, no edge
+    outside the building or through a wall.
+    """
     row = measure(seed, size, 'architect')
     assert row['recall'] >= 0.95 and row['precision'] >= 0.95, (row['recall'], row['precision'])
     assert row['components'] == 1
@@ -112,7 +120,10 @@ def test_architect_plan_gives_the_walls_and_one_connected_graph(seed, size):
 
 
 def test_clean_plan_short_wall_between_corner_and_door_is_found():
-    """A 0.5 m wall between a corner and a door (a spur that Hough misses) is a boundary,
-    so no route cuts through it (medium seed 0: 7 edges did)."""
+    """
+    Find a 0.5 m wall between a corner and a door (a spur that Hough misses).
+
+    No route cuts through it (medium seed 0: 7 edges did).
+    """
     row = measure(0, 'medium', 'clean')
     assert row['through_wall'] == 0 and row['recall'] >= 0.999
