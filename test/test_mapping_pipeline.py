@@ -195,7 +195,8 @@ def test_cli_info_validates_the_map(small_map, capsys):
     assert out['counts']['views'] == len(load_map(small_map, with_features=False).views)
 
 
-def test_map_from_perspective_photos_with_known_poses(small_site, tmp_path):
+@pytest.mark.parametrize('plan_landmarks', [False, True])
+def test_map_from_perspective_photos_with_known_poses(small_site, tmp_path, plan_landmarks):
     """Photos with poses (the sim's query photos) make a map: no slicing, exact positions."""
     from unav_ros.mapping import MapConfig
     from unav_ros.mapping.poses import floorplan_frame_pose, floorplan_frame_transform
@@ -216,8 +217,17 @@ def test_map_from_perspective_photos_with_known_poses(small_site, tmp_path):
         floorplan=small_site / 'floorplan.png', meters_per_pixel=mpp,
         transform=tmp_path / 'T.json', extractor='orb', extractor_conf={'max_keypoints': 512},
         matcher='mnn', global_conf={'num_clusters': 8, 'kmeans_iterations': 5},
-        pair_neighbours=3))
+        pair_neighbours=3, plan_landmarks=plan_landmarks))
     m = load_map(tmp_path / 'map')
+    with_ids = sum(int((f.landmark_ids >= 0).sum()) for f in m.features)
+    if plan_landmarks:  # floor-plan landmarks are stored as landmarks of their keypoints
+        added = summary['plan_landmarks']['added']
+        assert added > 0 and len(m.landmarks_xyz) == summary['landmarks']['count']
+        assert summary['plan_landmarks']['with_3d_after'] > summary['plan_landmarks'][
+            'with_3d_before']
+        assert with_ids >= added
+    else:
+        assert 'plan_landmarks' not in summary
     truth = {Path(r['image']).stem: r for r in rows}
     assert summary['views']['kept'] + summary['views']['dropped_orb'] == len(rows)
     for name, frame, (x, y), heading in zip(m.views.names, m.views.frames,

@@ -69,6 +69,9 @@ def add_build_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--matcher-conf', type=json_object_arg, default={}, help='JSON options')
     p.add_argument('--global-model', default='vlad', help='global descriptor')
     p.add_argument('--global-conf', type=json_object_arg, default={}, help='JSON options')
+    p.add_argument('--plan-landmarks', action='store_true',
+                   help='give keypoints without a triangulated landmark the point where their '
+                   "ray meets a floor-plan wall, where the view's landmarks nearby agree")
     p.add_argument('--clearance-m', type=float, default=0.25, help='graph edge clearance (m)')
     p.add_argument('--max-edge-m', type=float, default=12.0, help='longest graph edge (m)')
 
@@ -127,7 +130,8 @@ def config_from_args(args: argparse.Namespace) -> MapConfig:
         min_orb_keypoints=args.min_orb_keypoints, extractor=args.extractor,
         extractor_conf=args.extractor_conf, matcher=args.matcher,
         matcher_conf=args.matcher_conf, global_model=args.global_model,
-        global_conf=args.global_conf, clearance_m=args.clearance_m, max_edge_m=args.max_edge_m)
+        global_conf=args.global_conf, plan_landmarks=args.plan_landmarks,
+        clearance_m=args.clearance_m, max_edge_m=args.max_edge_m)
 
 
 class ProgressBar:

@@ -28,6 +28,7 @@ from unav_ros.mapping import sfm
 from unav_ros.mapping.config import MapConfig
 from unav_ros.mapping.doors import door_waypoints
 from unav_ros.mapping.frames import FrameRef, FrameSource, IMAGE_SUFFIXES
+from unav_ros.mapping.plan_landmarks import add_plan_landmarks, plan_landmarks
 from unav_ros.mapping.slicing import (OrbCounter, view_intrinsics, view_name, view_offsets_deg,
                                       view_pose, ViewSlicer)
 from unav_ros.mapping.stages import Progress, StageRecorder
@@ -152,6 +153,15 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
     summary['boundaries'] = len(boundaries)
     summary['destinations'] = [d.name for d in dests]
     summary['graph'] = graph_summary(graph)
+    landmarks_xyz, landmark_ids = tri.landmarks_xyz, tri.landmark_ids
+    if config.plan_landmarks and len(boundaries) and T is not None:
+        with rec.stage('plan_landmarks'):
+            found = plan_landmarks([f.keypoints for f in feats], landmark_ids, landmarks_xyz,
+                                   views.cam_to_world, views.intrinsics, boundaries, T,
+                                   config.meters_per_pixel)
+            landmarks_xyz, landmark_ids = add_plan_landmarks(landmarks_xyz, landmark_ids, found)
+        summary['plan_landmarks'] = found.summary()
+        summary['landmarks']['count'] = len(landmarks_xyz)
 
     data = MapData(
         site=config.site, floor=config.floor,
@@ -161,8 +171,8 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
         T=T, views=views,
         features=FeatureStore.from_list([
             ViewFeatures(f.keypoints, f.descriptors, f.scores, ids)
-            for f, ids in zip(feats, tri.landmark_ids)]),
-        landmarks_xyz=tri.landmarks_xyz, global_descriptors=global_desc,
+            for f, ids in zip(feats, landmark_ids)]),
+        landmarks_xyz=landmarks_xyz, global_descriptors=global_desc,
         global_state=global_model.state_dict(), boundaries_px=boundaries, destinations=dests,
         graph=graph,
         models={'local': extractor.describe_model(), 'matcher': matcher.describe_model(),
