@@ -29,6 +29,9 @@ BENCHMARKS = {
     'floorplan': ('unav_ros.bench.floorplan',
                   'boundary extraction (wall recall, precision) and navigation graph '
                   '(components, routes, bad edges) on clean and architect-style plans'),
+    'hard': ('unav_ros.bench.hard',
+             'cheap, cascade and learned matching on the hard synthetic building (issue 22): '
+             'success, error, pose shares, time per photo'),
     'voice': ('unav_ros.voice.bench', 'voice command accuracy and latency per utterance'),
 }
 

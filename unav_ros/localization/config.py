@@ -36,6 +36,16 @@ class LocalizerConfig:
     ``matcher`` ('' = the matcher that built the map's landmarks) with ``matcher_conf``;
     the mutual-NN matcher gets Lowe's ratio test ``mnn_ratio_threshold`` unless its conf
     sets one (0: off), so that m_j counts real matches as the paper's thresholds assume.
+    Matcher cascade (:mod:`unav_ros.localization.cascade`): when the best verified m_j
+    of a photo's candidates is below ``cascade_min_matches``, the learned
+    ``cascade_matcher`` ('' = the matcher that built the map's landmarks, e.g.
+    LighterGlue; the cascade is off when that is ``matcher`` itself) with
+    ``cascade_matcher_conf`` also matches its best-ranked candidates, at most
+    ``cascade_k`` calls per photo (0: off, the cheap matcher alone, as before issue 22);
+    a candidate keeps the matcher with more verified matches. Hard synthetic building
+    (seed 0, ``unav bench hard``): 3 calls below 75 matches localize 29 of 30 photos
+    instead of 24 at 1.6 s instead of 0.8 s median (LighterGlue on every candidate: 30,
+    8.3 s); on the original building it never runs (every photo has > 75).
 
     Pose: PnP with unknown focal length on the pooled 2D-3D matches of the
     ``pnp_candidates``: 'accepted' (those the location rule used) or 'matched' (every
@@ -117,6 +127,10 @@ class LocalizerConfig:
     matcher: str = 'mnn'
     matcher_conf: Dict[str, Any] = field(default_factory=dict)
     mnn_ratio_threshold: float = 0.9
+    cascade_k: int = 3
+    cascade_min_matches: int = 75
+    cascade_matcher: str = ''
+    cascade_matcher_conf: Dict[str, Any] = field(default_factory=dict)
     extractor_conf: Dict[str, Any] = field(default_factory=dict)
     num_threads: int = 1
     global_conf: Dict[str, Any] = field(default_factory=dict)
@@ -179,7 +193,7 @@ class LocalizerConfig:
         for name in ('min_matches', 'fallback_matches', 'ivf_lists', 'max_image_side',
                      'num_threads', 'ransac_seed', 'evolution_min_inliers', 'evolution_max_views',
                      'triangulation_min_matches', 'focal_learn_fixes', 'focal_reset_failures',
-                     'focal_check_every'):
+                     'focal_check_every', 'cascade_k', 'cascade_min_matches'):
             if int(getattr(self, name)) < 0:
                 raise ConfigError(f'{name} must be >= 0, got {getattr(self, name)}')
         if self.k_max < self.top_k:
@@ -227,7 +241,7 @@ class LocalizerConfig:
         if self.max_image_side and self.max_image_side < self.min_image_side:
             raise ConfigError(f'max_image_side ({self.max_image_side}) must be 0 or >= '
                               f'min_image_side ({self.min_image_side})')
-        for name in ('matcher_conf', 'extractor_conf', 'global_conf'):
+        for name in ('matcher_conf', 'extractor_conf', 'global_conf', 'cascade_matcher_conf'):
             if not isinstance(getattr(self, name), dict):
                 raise ConfigError(f'{name} must be a dict, got {type(getattr(self, name))}')
 

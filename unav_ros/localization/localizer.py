@@ -4,7 +4,9 @@ The Localizer facade: one query image -> floor-plan position, heading and 6-DoF 
 Stages (``LocalizationResult.timings_ms``): ``prepare`` (check, convert, resize),
 ``extract`` (local features), ``global`` (global descriptor), ``retrieval`` (top-K
 views, Eq. 2; with a prior, its gate and ranking too), ``match`` and ``verify`` (m_j,
-summed over K escalation and over a prior's attempt), ``pnp`` (pose with unknown
+summed over K escalation and over a prior's attempt), ``cascade`` (the learned
+matcher and its verification, only when the matcher cascade ran,
+:mod:`unav_ros.localization.cascade`), ``pnp`` (pose with unknown
 focal length, or calibrated with a known one), ``refine`` (guided matching against the local
 map, when on), ``evolution`` (when on) and ``total``.
 
@@ -42,6 +44,7 @@ from unav_ros.geometry import (
     apply_floorplan_transform, camera_heading_deg, FloorPlanFrame, heading_to_yaw)
 from unav_ros.localization import evolution
 from unav_ros.localization.bearing import heading_from_bearings
+from unav_ros.localization.cascade import CascadeLog, MatcherCascade
 from unav_ros.localization.config import LocalizerConfig
 from unav_ros.localization.focal import check_focal_ratio, FocalLearner
 from unav_ros.localization.local_map import GuidedMatchOptions, LandmarkIndex, refine_pose
@@ -84,6 +87,8 @@ class Localizer:
         self.map = map_data
         self._check_map(map_data)
         self.extractor, self.global_model, self.matcher = self._build_models(map_data)
+        self.cascade = MatcherCascade(self.matcher, self._build_learned_matcher(map_data),
+                                      self.config.cascade_k, self.config.cascade_min_matches)
         self.index = GlobalIndex(map_data.global_descriptors, self.config.retrieval,
                                  self.config.ivf_lists, self.config.ivf_probe)
         self._landmarks: Optional[LandmarkIndex] = None  # built on first use
@@ -155,6 +160,30 @@ class Localizer:
             conf['ratio_threshold'] = cfg.mnn_ratio_threshold
         return extractor, global_model, get_matcher(name, conf)
 
+    def _build_learned_matcher(self, data: MapData):
+        """
+        Return the cascade's learned matcher, or None when the cascade is off.
+
+        ``cascade_matcher`` '' takes the matcher that linked the map's landmarks (with
+        its stored conf); when that is the cheap matcher itself there is nothing to
+        fall back on and the cascade is off.
+        """
+        cfg = self.config
+        if not cfg.cascade_k:
+            return None
+        stored = data.models.get('matcher') or {}
+        name = cfg.cascade_matcher or stored.get('name') or ''
+        if not cfg.cascade_matcher and name in ('', self.matcher.name):
+            LOG.info('matcher cascade off: the map was built with the cheap matcher %r',
+                     self.matcher.name)
+            return None
+        conf = {**(stored.get('conf', {}) if stored.get('name') == name else {}),
+                **cfg.cascade_matcher_conf}
+        if cfg.num_threads and 'num_threads' in conf \
+                and 'num_threads' not in cfg.cascade_matcher_conf:
+            conf['num_threads'] = cfg.num_threads
+        return get_matcher(name, conf)
+
     # --- localization ----------------------------------------------------------------------
 
     @property
@@ -219,15 +248,17 @@ class Localizer:
                  and self.focal_learner.check_due())
         guided = ''
         result = state = None
+        log = CascadeLog()  # the matcher cascade's budget is per photo, guided search included
         if prior is not None:
             result, state, guided = self._guided_search(query, feats, gdesc, prior, timings,
-                                                        check)
+                                                        check, log)
         if result is None:
             with _timer(timings, 'retrieval'):
                 rows, _ = self.index.search(gdesc, cfg.k_max)
             result, state = self._search(query, feats, rows, cfg.top_k, cfg.k_step, cfg.k_max,
-                                         timings, check)
+                                         timings, check, log)
         result.guided = guided
+        result.learned_calls = log.learned_calls
         result.image_size = tuple(int(v) for v in query.original_size)
         if cfg.evolution and state is not None:
             pnp, q_idx, lm_ids, refs = state
@@ -236,7 +267,8 @@ class Localizer:
         return result
 
     def _guided_search(self, query: QueryImage, feats: Features, gdesc: np.ndarray,
-                       prior: Prior, timings: Dict[str, float], check: bool):
+                       prior: Prior, timings: Dict[str, float], check: bool,
+                       log: Optional[CascadeLog] = None):
         """
         Search the prior's candidates; return (result, state, guided).
 
@@ -255,7 +287,7 @@ class Localizer:
         if not len(rows):
             return None, None, 'fallback: no view near the prior'
         result, state = self._search(query, feats, rows, cfg.prior_top_k, cfg.prior_top_k,
-                                     cfg.prior_k_max, timings, check)
+                                     cfg.prior_k_max, timings, check, log)
         if (result.ok and result.position_source == 'pnp'
                 and result.num_inliers >= cfg.pnp_min_inliers):
             return result, state, 'guided'
@@ -272,18 +304,23 @@ class Localizer:
         return self._view_pose_cache
 
     def _search(self, query: QueryImage, feats: Features, rows: np.ndarray, top_k: int,
-                k_step: int, k_max: int, timings: Dict[str, float], check: bool = False):
+                k_step: int, k_max: int, timings: Dict[str, float], check: bool = False,
+                log: Optional[CascadeLog] = None):
         """
         Match ranked candidates ``rows`` (growing K), estimate the pose and compose.
 
         Return (result, state): ``state`` is (pnp, query keypoint idx, landmark ids,
         [(matches, row)] of the accepted candidates) for map evolution, None on failure.
+        ``log`` is the photo's matcher-cascade record (budget shared across calls);
+        the result's ``matchers`` are this call's.
         """
         cfg = self.config
         matched: List[np.ndarray] = []
+        log = CascadeLog() if log is None else log
+        first_matcher = len(log.matchers)
 
         def count(first: int, end: int) -> List[int]:
-            batch = self._match(feats, rows[first:end], timings)
+            batch = self._match(feats, rows[first:end], timings, log)
             matched.extend(batch)
             return [len(m) for m in batch]
 
@@ -296,7 +333,8 @@ class Localizer:
             reason = ('no similar place in the map' if best < NO_SIMILAR_PLACE_MATCHES
                       else f'not enough matches (best {best}, need > {cfg.fallback_matches})')
             return LocalizationResult.failure(reason, candidates=candidates,
-                                              k_used=selection.k), None
+                                              k_used=selection.k,
+                                              matchers=log.matchers[first_matcher:]), None
         weak = None  # the pose with most inliers below pnp_min_inliers, kept as a last resort
         self._focal_check = None
         while True:
@@ -319,6 +357,7 @@ class Localizer:
             pnp, q_idx, lm_ids, selection = weak
         candidates = [(names[int(r)], len(m)) for r, m in zip(rows, matched)]
         result = self._compose(query, feats, selection, rows, matched, candidates, pnp, q_idx)
+        result.matchers = log.matchers[first_matcher:]
         if self._focal_check is not None:
             result.focal_checked = True
             result.focal_check_px, result.focal_check_inliers = self._focal_check
@@ -327,22 +366,16 @@ class Localizer:
             state = (pnp, q_idx, lm_ids, [(matched[j], int(rows[j])) for j in selection.accepted])
         return result, state
 
-    def _match(self, feats: Features, rows: np.ndarray,
-               timings: Dict[str, float]) -> List[np.ndarray]:
+    def _match(self, feats: Features, rows: np.ndarray, timings: Dict[str, float],
+               log: CascadeLog) -> List[np.ndarray]:
         """Return, per candidate row, the (m_j, 2) verified matches (query, reference)."""
+        cfg = self.config
+
+        def verify(points0: np.ndarray, points1: np.ndarray) -> np.ndarray:
+            return verify_matches(points0, points1, cfg.verification, cfg.verification_px,
+                                  cfg.verification_confidence, cfg.ransac_seed)
         refs = [self._reference_features(int(r)) for r in rows]
-        with _timer(timings, 'match'):
-            matches = self.matcher.match_batch([(feats, ref) for ref in refs])
-        out = []
-        with _timer(timings, 'verify'):
-            for ref, m in zip(refs, matches):
-                idx = m.indices
-                keep = verify_matches(feats.keypoints[idx[:, 0]], ref.keypoints[idx[:, 1]],
-                                      self.config.verification, self.config.verification_px,
-                                      self.config.verification_confidence,
-                                      self.config.ransac_seed)
-                out.append(idx[keep])
-        return out
+        return self.cascade.match(feats, refs, verify, log, timings)
 
     def _reference_features(self, row: int) -> Features:
         vf = self.map.features[row]

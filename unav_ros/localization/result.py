@@ -32,6 +32,9 @@ class LocalizationResult:
     known focal length. Prior: ``guided`` is '' (no prior given), 'guided' (the
     answer came from the prior's candidates) or 'fallback: <why>' (the prior was given
     but the unguided search answered); ``prior_used`` is ``guided == 'guided'``.
+    Matcher cascade: ``matchers`` names, per entry of ``candidates``, the matcher whose
+    verified matches count; ``learned_calls`` is how many times the learned matcher ran
+    for this photo (guided attempt included).
     """
 
     ok: bool
@@ -66,6 +69,8 @@ class LocalizationResult:
     focal_check_inliers: int = 0
     focal_event: str = ''
     guided: str = ''
+    matchers: List[str] = field(default_factory=list)
+    learned_calls: int = 0
 
     @property
     def prior_used(self) -> bool:
@@ -97,6 +102,7 @@ class LocalizationResult:
             'timing_ms': {k: round(float(v), 2) for k, v in self.timings_ms.items()},
             'focal_source': self.focal_source, 'focal_event': self.focal_event,
             'guided': self.guided, 'prior_used': self.prior_used,
+            'matchers': list(self.matchers), 'learned_calls': int(self.learned_calls),
         }
         return out
 
