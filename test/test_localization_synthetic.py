@@ -21,6 +21,9 @@ of one far wall (q05_2 1.17 m, q09_2 2.10 m: every FOV from 45 to 95 deg explain
 their matches about as well, so the focal length and the distance to the wall cannot be
 told); q09_2 misses in every row (1.7-2.1 m), q05_2 in two more (0.46-1.09 m), and
 single rows add q07_0 (3.2 m, RANSAC seed 1) and q04_0 (1.33 m, jitter).
+
+With the landmarks of the floor plan (issue 22, on by default) the base case gives
+30 of 30 within 1 m (max 0.96 m), median 0.018 m, p90 0.37 m, heading median 0.11 deg.
 """
 
 import csv
@@ -38,8 +41,12 @@ from unav_ros.localization import Localizer
 @pytest.fixture(scope='module')
 def query_errors(small_site, accuracy_map):
     """Localize every query; return per-query errors of the published, PnP and average."""
+    return _localize_queries(small_site, accuracy_map)
+
+
+def _localize_queries(small_site, accuracy_map, config=None):
     mpp = json.loads((small_site / 'site.json').read_text())['meters_per_pixel']
-    loc = Localizer.from_map_dir(accuracy_map)
+    loc = Localizer.from_map_dir(accuracy_map, config)
     rows = list(csv.DictReader((small_site / 'queries' / 'queries.csv').open()))
     out = []
     for row in rows:
@@ -93,14 +100,18 @@ def test_pnp_beats_the_weighted_average(query_errors):
     assert np.median(pnp) < 0.2 * np.median(weighted)
 
 
-def test_weak_poses_fill_in_where_they_agree(query_errors):
+def test_weak_poses_fill_in_where_they_agree(small_site, accuracy_map):
     """
-    A pose from 15-29 inliers, published because it agrees with the weighted average.
+    A pose from too few inliers, published because it agrees with the weighted average.
 
-    On seed 0, q07_1 has 29 inliers: before, it was published from the weighted
-    average (1.39 m off); its PnP pose is 0.03 m off.
+    With the landmarks of the floor plan every PnP pose of seed 0 has 30 inliers or
+    more (before them q07_1 had 29: published from the weighted average 1.39 m off,
+    its PnP pose was 0.03 m off; now the fewest are 55). So the rule is asserted with
+    ``pnp_min_inliers`` raised to 200: poses of 15-199 inliers are weak then.
     """
-    weak = [q for q in query_errors if q['ok'] and q['source'] == 'pnp' and q['inliers'] < 30]
+    from unav_ros.localization import LocalizerConfig
+    strict = _localize_queries(small_site, accuracy_map, LocalizerConfig(pnp_min_inliers=200))
+    weak = [q for q in strict if q['ok'] and q['source'] == 'pnp' and q['inliers'] < 200]
     print('weak poses:', [(q['image'], q['inliers'], round(q['published'], 2)) for q in weak])
     assert weak and all(q['inliers'] >= 15 for q in weak)
     assert np.median([q['published'] for q in weak]) < 0.5

@@ -75,8 +75,14 @@ def test_landmarks_reproject_into_their_views(small_map):
                                           m.views.cam_to_world[i], m.views.intrinsics[i],
                                           f.keypoints[seen]))
     errors = np.concatenate(errors)
-    assert len(m.landmarks_xyz) > 2000 and len(errors) >= 2 * len(m.landmarks_xyz)
+    # triangulated landmarks are seen from two views or more; a floor-plan landmark
+    # (unav_ros.mapping.plan_landmarks) is its one keypoint's ray, exactly
+    ids = np.concatenate([f.landmark_ids[f.landmark_ids >= 0] for f in m.features])
+    seen = np.bincount(ids, minlength=len(m.landmarks_xyz))
+    triangulated = seen >= 2
+    assert triangulated.sum() > 2000 and seen[triangulated].sum() >= 2 * triangulated.sum()
     assert np.median(errors) < 1.0 and errors.max() <= 3.0 + 1e-6
+    assert np.abs(errors[~triangulated[ids]]).max() < 1e-6
 
 
 def test_landmarks_lie_on_the_building_surfaces(small_map, site):

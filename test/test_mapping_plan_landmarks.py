@@ -86,6 +86,29 @@ def test_keypoints_on_furniture_get_no_plan_landmark():
     assert found.triangulated_on_walls < found.triangulated_checked
 
 
+def test_a_view_without_landmarks_follows_the_whole_map():
+    """
+    Give a view no triangulation reached (a room of one panorama) what the map says.
+
+    Plan landmarks when the map's landmarks agree with the plan, none when they
+    do not.
+    """
+    P, R, c = _camera()
+    uv = _grid()
+    xyz = _truth(uv, R, c)
+    ids_a = np.full(len(uv), -1)
+    tri = np.arange(0, len(uv), 3)
+    ids_a[tri] = np.arange(len(tri))
+    ids_b = np.full(len(uv), -1)                  # the second view: no landmark at all
+    args = ([uv, uv], [ids_a, ids_b])
+    rest = (np.stack([P, P]), np.stack([INTRINSICS, INTRINSICS]), ROOM_PX,
+            floorplan_frame_transform(MPP), MPP)
+    agree = plan_landmarks(*args, xyz[tri], *rest)
+    assert len(agree.keypoint_ids[1]) > 0.3 * len(uv)
+    off = plan_landmarks(*args, c + (xyz[tri] - c) * 0.5, *rest)   # the map disagrees
+    assert len(off.keypoint_ids[1]) == 0 and len(off.keypoint_ids[0]) == 0
+
+
 def test_plan_landmarks_on_a_built_map_lie_on_the_true_walls(small_map, small_site):
     """
     Put the added landmarks of a built map on the site's true walls.

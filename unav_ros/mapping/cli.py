@@ -69,9 +69,9 @@ def add_build_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--matcher-conf', type=json_object_arg, default={}, help='JSON options')
     p.add_argument('--global-model', default='vlad', help='global descriptor')
     p.add_argument('--global-conf', type=json_object_arg, default={}, help='JSON options')
-    p.add_argument('--plan-landmarks', action='store_true',
+    p.add_argument('--plan-landmarks', action=argparse.BooleanOptionalAction, default=True,
                    help='give keypoints without a triangulated landmark the point where their '
-                   "ray meets a floor-plan wall, where the view's landmarks nearby agree")
+                   "ray meets a floor-plan wall, where the view's landmarks agree (default: on)")
     p.add_argument('--clearance-m', type=float, default=0.25, help='graph edge clearance (m)')
     p.add_argument('--max-edge-m', type=float, default=12.0, help='longest graph edge (m)')
 

@@ -56,8 +56,8 @@ class MapConfig:
     min_triangulation_angle_deg: float = 2.0
     # keypoints no triangulation covers get the point where their ray meets a wall of the
     # floor plan, where the view's triangulated landmarks nearby lie on the walls too
-    # (unav_ros.mapping.plan_landmarks)
-    plan_landmarks: bool = False
+    # (unav_ros.mapping.plan_landmarks; needs the floor plan and T)
+    plan_landmarks: bool = True
     # boundaries and graph
     wall_threshold: Optional[int] = None
     min_wall_px: int = 8

@@ -8,11 +8,14 @@ boundaries, placed in the map's 3D frame by the inverse of T (Eq. 1), are
 vertical planes. A view's keypoint whose viewing ray meets the nearest wall
 between ``band_m`` (metres below and above the camera) is given that point,
 if the triangulated landmarks of the same view near it in the image (within
-``radius_px``) lie on the walls too: at least ``min_neighbours`` of them, and
-at least ``min_agreement`` of those within ``depth_tol`` (relative, at least
-``depth_tol_m``) of the wall along their own ray. A keypoint on furniture in
+``radius_px``) lie on the walls too: at least ``min_agreement`` of them within
+``depth_tol`` (relative, at least ``depth_tol_m``) of the wall along their own
+ray, where there are ``min_neighbours`` or more. A keypoint on furniture in
 front of a wall, or one seen through a door the plan leaves open, has
-neighbours that disagree and gets nothing.
+neighbours that disagree and gets nothing. A keypoint with no triangulated
+landmark near it gets the point if its view's landmarks agree with the plan as
+a whole, or, in a view with fewer than ``min_checked`` of them (a room mapped
+from one panorama has none), if the whole map's do.
 
 The vertical direction is the map frame's axis T ignores (``y``); metres per
 map unit come from T's scale and the plan's ``meters_per_pixel``.
@@ -91,61 +94,71 @@ def _view_rays(keypoints: np.ndarray, intrinsics: np.ndarray, R: np.ndarray) -> 
     return cam @ R.T
 
 
+def _view_evidence(kps, ids, pose, intrinsics, walls, unit_m, xyz_all, band_m, depth_tol,
+                   depth_tol_m):
+    """Wall points of a view's keypoints, which are in the band, and which landmarks agree."""
+    R, c = pose[:, :3], pose[:, 3]
+    rays = _view_rays(kps, intrinsics, R)
+    t = cast_to_walls(c, rays, walls)
+    points = c + t[:, None] * rays
+    # height of the hit relative to the camera, in metres; 'down' is the camera's y axis
+    down = R[:, 1] / np.linalg.norm(R[:, 1])
+    rise_m = -((points - c) @ down) * unit_m
+    in_band = np.isfinite(t) & (rise_m >= band_m[0]) & (rise_m <= band_m[1])
+    tri = ids >= 0
+    depth_tri = np.linalg.norm(xyz_all[ids[tri]] - c, axis=1)
+    depth_wall = t[tri] * np.linalg.norm(rays[tri], axis=1)
+    tol = np.maximum(depth_tol * depth_tri, depth_tol_m / unit_m)
+    checked = in_band[tri]
+    agrees = checked & (np.abs(depth_wall - depth_tri) <= tol)
+    return points, in_band, tri, checked, agrees
+
+
 def plan_landmarks(keypoints: Sequence[np.ndarray], landmark_ids: Sequence[np.ndarray],
                    landmarks_xyz: np.ndarray, cam_to_world: np.ndarray,
                    intrinsics: np.ndarray, boundaries_px: np.ndarray, T: np.ndarray,
                    meters_per_pixel: float, band_m: Tuple[float, float] = (-1.2, 0.5),
                    radius_px: float = 40.0, min_neighbours: int = 2,
                    min_agreement: float = 0.75, depth_tol: float = 0.05,
-                   depth_tol_m: float = 0.1) -> PlanLandmarks:
+                   depth_tol_m: float = 0.1, min_checked: int = 5) -> PlanLandmarks:
     """Find landmarks for the keypoints without one, from the floor plan (see the module doc)."""
     walls = walls_in_map_frame(boundaries_px, T)
     unit_m = metres_per_unit(T, meters_per_pixel)
     poses = np.asarray(cam_to_world, np.float64).reshape(-1, 3, 4)
     xyz_all = np.asarray(landmarks_xyz, np.float64).reshape(-1, 3)
+    ids_all = [np.asarray(ids).reshape(-1) for ids in landmark_ids]
+    evidence = [_view_evidence(kps, ids, poses[v], intrinsics[v], walls, unit_m, xyz_all,
+                               band_m, depth_tol, depth_tol_m)
+                for v, (kps, ids) in enumerate(zip(keypoints, ids_all))]
+    checked_n = sum(int(e[3].sum()) for e in evidence)
+    agree_n = sum(int(e[4].sum()) for e in evidence)
+    map_ok = checked_n >= min_checked and agree_n >= min_agreement * checked_n
     new_xyz, kp_out, rows_out = [], [], []
-    total = tri_n = agree_n = checked_n = 0
-    for v, (kps, ids) in enumerate(zip(keypoints, landmark_ids)):
-        ids = np.asarray(ids).reshape(-1)
-        R, c = poses[v, :, :3], poses[v, :, 3]
-        total += len(ids)
-        rays = _view_rays(kps, intrinsics[v], R)
-        t = cast_to_walls(c, rays, walls)
-        points = c + t[:, None] * rays
-        # height of the hit relative to the camera, in metres; 'down' is the camera's y axis
-        down = R[:, 1] / np.linalg.norm(R[:, 1])
-        rise_m = -((points - c) @ down) * unit_m
-        in_band = np.isfinite(t) & (rise_m >= band_m[0]) & (rise_m <= band_m[1])
-        tri = ids >= 0
-        tri_n += int(tri.sum())
-        empty = np.zeros(0, np.int64)
-        if not tri.any():
-            kp_out.append(empty)
-            rows_out.append(empty)
-            continue
-        depth_tri = np.linalg.norm(xyz_all[ids[tri]] - c, axis=1)
-        depth_wall = t[tri] * np.linalg.norm(rays[tri], axis=1)
-        tol = np.maximum(depth_tol * depth_tri, depth_tol_m / unit_m)
-        checked = in_band[tri]
-        agrees = checked & (np.abs(depth_wall - depth_tri) <= tol)
-        checked_n += int(checked.sum())
-        agree_n += int(agrees.sum())
+    count = 0
+    for kps, (points, in_band, tri, checked, agrees) in zip(keypoints, evidence):
+        kps = np.asarray(kps, np.float64).reshape(-1, 2)
         want = np.nonzero(~tri & in_band)[0]
-        if not len(want):
-            kp_out.append(empty)
-            rows_out.append(empty)
-            continue
-        tree = cKDTree(np.asarray(kps, np.float64).reshape(-1, 2)[tri])
-        near = tree.query_ball_point(np.asarray(kps, np.float64).reshape(-1, 2)[want], radius_px)
-        agree_f = agrees.astype(np.float64)
-        keep = np.array([len(n) >= min_neighbours and agree_f[n].mean() >= min_agreement
-                         for n in near], bool)
-        chosen = want[keep]
-        rows_out.append(np.arange(len(chosen)) + sum(len(x) for x in new_xyz))
-        kp_out.append(chosen.astype(np.int64))
+        # where no triangulated landmark is near, the view's agreement with the plan decides,
+        # or the whole map's for a view without any (a room mapped from one panorama)
+        if checked.sum() >= min_checked:
+            fallback = bool(agrees.sum() >= min_agreement * checked.sum())
+        else:
+            fallback = map_ok
+        if tri.any() and len(want):
+            near = cKDTree(kps[tri]).query_ball_point(kps[want], radius_px)
+            agree_f = agrees.astype(np.float64)
+            keep = np.array([agree_f[n].mean() >= min_agreement if len(n) >= min_neighbours
+                             else (fallback and not len(n)) for n in near], bool)
+        else:
+            keep = np.full(len(want), fallback)
+        chosen = want[keep].astype(np.int64)
+        rows_out.append(np.arange(len(chosen)) + count)
+        count += len(chosen)
+        kp_out.append(chosen)
         new_xyz.append(points[chosen])
     xyz = np.concatenate(new_xyz) if new_xyz else np.zeros((0, 3))
-    return PlanLandmarks(xyz, kp_out, rows_out, total, tri_n, agree_n, checked_n)
+    return PlanLandmarks(xyz, kp_out, rows_out, sum(len(i) for i in ids_all),
+                         sum(int((i >= 0).sum()) for i in ids_all), agree_n, checked_n)
 
 
 def add_plan_landmarks(landmarks_xyz: np.ndarray, landmark_ids: Sequence[np.ndarray],
