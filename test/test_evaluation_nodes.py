@@ -27,9 +27,11 @@ def short_bag(small_site, tmp_path):
 
 
 def test_through_nodes_agrees_with_in_process(small_map, short_bag, ros_domain, tmp_path):
+    # the node's prior (the track's prediction) would change its fixes: compare without it
     direct = evaluate_bag(small_map, short_bag, config=FAST)
     report = evaluate_bag(small_map, short_bag, tmp_path / 'out', through_nodes=True,
-                          config=FAST, domain_id=ros_domain)
+                          config=FAST, domain_id=ros_domain,
+                          node_params={'prior_guided': False})
     assert report.mode == 'through-nodes' and report.counts['frames'] == 4
     assert report.counts['unmatched_results'] == 0
     assert len(report.samples) + report.counts['not_processed'] == 4

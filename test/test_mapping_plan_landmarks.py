@@ -129,3 +129,12 @@ def test_plan_landmarks_on_a_built_map_lie_on_the_true_walls(small_map, small_si
     walls = site.full_height_walls_px
     d = SegmentIndex(walls, 10.0).min_distance(px, px)
     assert np.percentile(d * site.meters_per_pixel, 95) < 0.1
+
+
+def test_landmarks_of_the_built_map_are_true_to_the_sim_surfaces(small_map, small_site):
+    """Depth along each observing ray against the sim's surfaces (unav bench hard's figure)."""
+    from unav_ros.bench.landmark_truth import landmark_truth
+    truth = landmark_truth(mapfile.load_map(small_map), load_site(small_site), step=6)
+    assert truth['plan_share'] > 0.1 and truth['with_3d'] > truth['plan_share']
+    assert truth['plan_within_0.1m'] > 0.9, truth
+    assert truth['triangulated_within_0.1m'] > 0.7, truth

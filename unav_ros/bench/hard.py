@@ -163,7 +163,9 @@ def site_and_map(cache: Path, seed: int, size: str, sim_config: str,
 
 def run(args: argparse.Namespace) -> int:
     """Print the cheap / cascade / learned table; 2 on bad arguments."""
+    from unav_ros.bench.landmark_truth import landmark_truth
     from unav_ros.bench.synthetic import read_queries
+    from unav_ros.sim import load_site
     from unav_ros.localization.cli import config_from_args
     from unav_ros.localization.config import ConfigError
     from unav_ros.mapfile import load_map, MapError
@@ -197,6 +199,11 @@ def run(args: argparse.Namespace) -> int:
             return 1
         print(f'seed {seed} ({args.sim_config}): map {map_dir} ({time.perf_counter() - start:.0f}'
               f' s), {len(data.views)} views, {len(queries)} queries', flush=True)
+        truth = landmark_truth(data, load_site(site))
+        print(f"  landmarks: keypoints with 3D {truth['with_3d']:.1%} (floor plan "
+              f"{truth['plan_share']:.1%}); within 0.1 m of the true surface: triangulated "
+              f"{truth['triangulated_within_0.1m']:.1%}, floor plan "
+              f"{truth['plan_within_0.1m']:.1%}", flush=True)
         for case in cases:
             try:
                 samples, records = localize_case(data, per_case[case], site, queries)

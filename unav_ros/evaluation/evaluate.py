@@ -9,7 +9,7 @@ every frame of the bag; ``through_nodes=True`` plays the bag into a running
 
 import logging
 from pathlib import Path
-from typing import Callable, Iterable, List, Optional, Union
+from typing import Any, Callable, Dict, Iterable, List, Optional, Union
 
 from unav_ros.bag import bag_info, BagError, GroundTruthPose, IMAGE_TOPIC
 from unav_ros.bag.from_images import InputError
@@ -71,7 +71,8 @@ def evaluate_bag(map_dir: PathLike, bag: PathLike, out_dir: Optional[PathLike] =
                  through_nodes: bool = False, config: Optional[LocalizerConfig] = None, *,
                  rate: float = 1.0, tolerance_ns: int = STAMP_TOLERANCE_NS,
                  domain_id: Optional[int] = None, progress: Progress = None,
-                 heatmap: bool = True) -> EvalReport:
+                 heatmap: bool = True,
+                 node_params: Optional[Dict[str, Any]] = None) -> EvalReport:
     """
     Evaluate a map on a bag's frames against the bag's ``unav/ground_truth``.
 
@@ -79,6 +80,7 @@ def evaluate_bag(map_dir: PathLike, bag: PathLike, out_dir: Optional[PathLike] =
     :param through_nodes: play the bag into a ``localizer_node`` process (at ``rate``
         times real time, in ROS domain ``domain_id``) instead of localizing here.
     :param tolerance_ns: largest stamp gap between a frame and its ground truth.
+    :param node_params: further ``localizer_node`` parameters with ``through_nodes``.
     :raises EvalError: unusable map, bag, options, or node (one line, names the input).
     """
     config = config or LocalizerConfig()
@@ -92,7 +94,8 @@ def evaluate_bag(map_dir: PathLike, bag: PathLike, out_dir: Optional[PathLike] =
         if through_nodes:
             from unav_ros.evaluation.through_nodes import run_through_nodes
             report = run_through_nodes(map_dir, bag, config, out_dir, rate=rate,
-                                       tolerance_ns=tolerance_ns, domain_id=domain_id)
+                                       tolerance_ns=tolerance_ns, domain_id=domain_id,
+                                       node_params=node_params)
         else:
             report = _in_process(map_dir, bag, config, tolerance_ns, progress, total)
         report.counts.setdefault('frames', total)

@@ -120,11 +120,14 @@ class _Collector:
 def run_through_nodes(map_dir: PathLike, bag: PathLike, config: LocalizerConfig,
                       out_dir: Optional[PathLike] = None, *, rate: float = 1.0,
                       tolerance_ns: int = 1_000_000, domain_id: Optional[int] = None,
-                      startup_timeout_s: float = STARTUP_TIMEOUT_S) -> EvalReport:
+                      startup_timeout_s: float = STARTUP_TIMEOUT_S,
+                      node_params: Optional[Dict[str, Any]] = None) -> EvalReport:
     """
     Play ``bag`` into a ``localizer_node`` process and pair its output with ground truth.
 
     The node's log and parameters file go to ``out_dir`` (a temporary folder without).
+    ``node_params`` are further node parameters (e.g. ``{'prior_guided': False}``: with
+    its default prior the node's fixes can differ from a localization without one).
 
     :raises NodeEvalError: the node is not installed, did not start or died.
     :raises BagError: unreadable bag.
@@ -137,7 +140,7 @@ def run_through_nodes(map_dir: PathLike, bag: PathLike, config: LocalizerConfig,
         log_dir = Path(out_dir)
         log_dir.mkdir(parents=True, exist_ok=True)
     params = write_params_file(log_dir / 'localizer_params.yaml',
-                               node_parameters(map_dir, config))
+                               {**node_parameters(map_dir, config), **(node_params or {})})
     stamps = [stamp_to_ns(msg.header.stamp) for _, _, msg in read_bag(bag, [IMAGE_TOPIC])]
     truths = read_ground_truth(bag)
     try:

@@ -1,0 +1,46 @@
+"""
+How true a synthetic map's landmarks are: depth along each ray against the sim's surfaces.
+
+For every ``step``-th view of a map built from a generated site, each landmark the
+view observes is taken to the floor frame (the site's true SLAM frame), and the
+ray from the view's camera through it is cast in the site's 3D world
+(:func:`unav_ros.sim.render.cast_rays`, furniture included): the error is the
+difference between the landmark's distance and the true surface's. Landmarks seen
+from two views or more are triangulated ones; a landmark of one observation is a
+floor-plan landmark (:mod:`unav_ros.mapping.plan_landmarks`).
+"""
+
+from typing import Dict
+
+import numpy as np
+
+
+def landmark_truth(map_data, site, step: int = 3) -> Dict[str, float]:
+    """Return keypoint shares with 3D by source and the share within 0.1 m of the truth."""
+    from unav_ros.sim.render import cast_rays
+    views, feats = map_data.views, map_data.features
+    ids_all = [np.asarray(feats[i].landmark_ids) for i in range(len(views))]
+    flat = np.concatenate([i[i >= 0] for i in ids_all]) if ids_all else np.zeros(0, int)
+    seen = np.bincount(flat, minlength=len(map_data.landmarks_xyz))
+    keypoints = sum(len(i) for i in ids_all)
+    world = site.world
+    errors = {'triangulated': [], 'plan': []}
+    for v in range(0, len(views), step):
+        ids = ids_all[v][ids_all[v] >= 0]
+        if not len(ids):
+            continue
+        centre = site.slam.slam_to_floor(views.cam_to_world[v][:, 3][None])[0]
+        points = site.slam.slam_to_floor(map_data.landmarks_xyz[ids])
+        ray = points - centre
+        dist = np.linalg.norm(ray, axis=1)
+        hits = cast_rays(world, centre, ray / np.maximum(dist[:, None], 1e-12))
+        err = np.abs(dist - hits.distance)
+        single = seen[ids] == 1
+        errors['plan'].append(err[single])
+        errors['triangulated'].append(err[~single])
+    out = {'with_3d': float(len(flat) / max(keypoints, 1)),
+           'plan_share': float((seen[flat] == 1).sum() / max(keypoints, 1))}
+    for name, parts in errors.items():
+        e = np.concatenate(parts) if parts else np.zeros(0)
+        out[f'{name}_within_0.1m'] = float(np.mean(e < 0.1)) if len(e) else float('nan')
+    return out
