@@ -20,7 +20,7 @@ built over the mapping panoramas' positions and the door waypoints
 * the extraction time.
 
 No images are rendered: the layout, its plan and the panorama positions are
-what ``unav sim`` draws for the same seed.
+what ``unav sim`` draws for the same seed (default options).
 """
 
 import argparse
@@ -115,11 +115,9 @@ def check_plan(layout, frame, segments_px: np.ndarray, positions_px: Dict[str, t
 
 def panorama_positions_px(layout, frame, seed: int, size: str) -> Dict[str, tuple]:
     """Return the mapping panoramas' floor-plan positions, as ``unav sim`` places them."""
-    from unav_ros.sim import trajectories
-    from unav_ros.sim.generate import MAPPING_HEIGHT_M, PLANS
-    rng = np.random.default_rng([seed, 11])
-    poses = trajectories.mapping_poses(layout, rng, PLANS[size]['pano_spacing_m'],
-                                       height_m=MAPPING_HEIGHT_M)
+    from unav_ros.sim.generate import mapping_walk
+    from unav_ros.sim.options import SimOptions
+    poses = mapping_walk(layout, seed, size, SimOptions())
     return {f'frame_{k:04d}': tuple(frame.m_to_px([p.x_m, p.y_m]).tolist())
             for k, p in enumerate(poses)}
 

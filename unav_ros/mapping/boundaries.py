@@ -347,14 +347,6 @@ def fit_ends(segments: np.ndarray, mask: np.ndarray, max_grow_px: float = 20.0) 
     return segs
 
 
-def extend_segments(segments: np.ndarray, length_px: float) -> np.ndarray:
-    """Lengthen each segment by ``length_px`` at both ends."""
-    segs = np.asarray(segments, np.float64).reshape(-1, 2, 2)
-    d = segs[:, 1] - segs[:, 0]
-    u = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
-    return np.stack([segs[:, 0] - length_px * u, segs[:, 1] + length_px * u], axis=1)
-
-
 def read_edits(path: Path) -> dict:
     """Read and check a boundary edit file."""
     try:

@@ -27,6 +27,8 @@ from typing import List, Sequence, Tuple
 import numpy as np
 from scipy.spatial import cKDTree
 
+from unav_ros.geometry import transform_scale
+
 
 @dataclass
 class PlanLandmarks:
@@ -59,8 +61,7 @@ def walls_in_map_frame(boundaries_px: np.ndarray, T: np.ndarray) -> np.ndarray:
 
 def metres_per_unit(T: np.ndarray, meters_per_pixel: float) -> float:
     """Return metres per map-frame unit: T's scale (pixels per unit) times metres per pixel."""
-    return float(np.sqrt(abs(np.linalg.det(np.asarray(T, np.float64)[:, :2])))
-                 * meters_per_pixel)
+    return transform_scale(T) * meters_per_pixel
 
 
 def cast_to_walls(centre: np.ndarray, rays: np.ndarray, walls_xz: np.ndarray) -> np.ndarray:

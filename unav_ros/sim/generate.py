@@ -43,6 +43,7 @@ WALK_FOV_DEG = 70.0
 WALK_RATE_HZ = 10.0
 WALK_SPEED_M_S = 1.2
 MAPPING_HEIGHT_M = 1.6
+MAPPING_STREAM = 11  # the seed's main random stream starts with the mapping walk
 QUERY_HEIGHT_M = (1.35, 1.65)
 WALK_HEIGHT_M = 1.45
 JPEG_QUALITY = 95
@@ -120,6 +121,22 @@ def _white_balance(rng: Optional[np.random.Generator], amount: float) -> List[fl
             _r(rng.uniform(1.0 - amount, 1.0 + amount), 3)]
 
 
+def mapping_walk(layout, seed: int, size: str, options: SimOptions,
+                 rng: Optional[np.random.Generator] = None,
+                 obstacles: Sequence = ()) -> List[trajectories.CameraPose]:
+    """
+    Return the panorama poses of the site's mapping walk.
+
+    ``rng`` is the site's main stream (``[seed, MAPPING_STREAM]``, made here when not
+    given; the site draws from it after the walk too); ``obstacles`` its furniture.
+    """
+    rng = np.random.default_rng([seed, MAPPING_STREAM]) if rng is None else rng
+    return trajectories.mapping_poses(
+        layout, rng, options.pano_spacing_m or PLANS[size]['pano_spacing_m'],
+        height_m=MAPPING_HEIGHT_M, room_panoramas=options.room_panoramas,
+        room_rng=np.random.default_rng([seed, 59]), obstacles=obstacles)
+
+
 def _write_site(tmp: Path, seed: int, size: str, image_ext: str, mp4: bool,
                 workers: int, progress: Optional[Progress],
                 query_tilt_deg: float, options: SimOptions, config: str) -> Dict[str, Any]:
@@ -136,13 +153,10 @@ def _write_site(tmp: Path, seed: int, size: str, image_ext: str, mp4: bool,
     wb_rng = (np.random.default_rng([seed, 61]) if options.white_balance > 0 else None)
     LOG.info('layout and textures: %d walls, %d rooms, %.1f s', len(layout.walls),
              len(layout.spaces) - 1, time.monotonic() - t_start)
-    rng = np.random.default_rng([seed, 11])
+    rng = np.random.default_rng([seed, MAPPING_STREAM])
 
     # Mapping walk: panoramas, TUM trajectory in the SLAM frame, poses in pixels.
-    poses = trajectories.mapping_poses(
-        layout, rng, options.pano_spacing_m or plan['pano_spacing_m'], height_m=MAPPING_HEIGHT_M,
-        room_panoramas=options.room_panoramas, room_rng=np.random.default_rng([seed, 59]),
-        obstacles=boxes)
+    poses = mapping_walk(layout, seed, size, options, rng, boxes)
     first = poses[0]
     slam = make_slam_frame(first.heading_deg, (first.x_m, first.y_m, first.height_m), rng)
     T = slam.floorplan_transform(frame)
