@@ -32,7 +32,8 @@ def test_route_json(t_map, capsys):
     length_m = np.linalg.norm(np.diff(pts, axis=0), axis=1).sum() * 0.05
     assert out['length_m'] == pytest.approx(length_m, abs=1e-3)
     assert out['length_ft'] == pytest.approx(length_m / 0.3048, abs=0.1)
-    assert out['instructions'] == ['Walk straight ahead 40 feet',
+    # the comfortable route: 0.6 m from the corridor's walls round the branch's corner
+    assert out['instructions'] == ['Walk straight ahead 42 feet',
                                    "Turn right to 3 o'clock, then walk 27 feet",
                                    "You have arrived at Room 101, on your left at 9 o'clock"]
 
@@ -44,7 +45,7 @@ def test_route_text_in_meters(t_map, capsys):
                  '--to', 'Room 101', '--units', 'meters']) == 0
     text = capsys.readouterr().out
     assert text.startswith('Route to Room 101: ')
-    assert "1. Turn right to 3 o'clock, then walk 12 meters" in text
+    assert "1. Turn right to 3 o'clock, then walk 13 meters" in text
 
 
 def test_route_list(t_map, capsys):

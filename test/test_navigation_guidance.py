@@ -6,7 +6,7 @@ import pytest
 
 from unav_ros.navigation.graph import build_navigable_graph
 from unav_ros.navigation.guidance import Guidance, GuidanceConfig
-from unav_ros.navigation.route import Place, RouteError, RoutePlanner
+from unav_ros.navigation.route import COMFORT_M, Place, RouteError, RoutePlanner
 
 MPP = 0.05
 ORIGIN_M = (2.0, 2.0)   # metres from the floor plan's top-left corner to the corridor's start
@@ -60,7 +60,11 @@ def write_t_corridor_map(map_dir):
     return mapfile.save_map(map_dir, data, floorplan=plan)
 
 
-def t_corridor_planner() -> RoutePlanner:
+#: A traveller who turns exactly as told: the state-machine tests' steps are the plain ones.
+EXACT_TURNS = {'over_rotation_deg': 0.0, 'slight_over_rotation_deg': 0.0, 'turn_spread_deg': 0.0}
+
+
+def t_corridor_planner(comfort_m: float = COMFORT_M) -> RoutePlanner:
     """
     Return a planner for a corridor along y = 0 (x from 0 to 30 m) with a branch south at x = 15.
 
@@ -71,7 +75,7 @@ def t_corridor_planner() -> RoutePlanner:
     places = [Place('Room 101', 'b6', *px(15, 9), facing_deg=0.0),
               Place('Room 110', 'c20', *px(30, 0)),
               Place('Closet', 'closet', *px(5, 5))]
-    return RoutePlanner(g, walls, MPP, places)
+    return RoutePlanner(g, walls, MPP, places, comfort_m=comfort_m)
 
 
 @pytest.fixture(scope='module')
@@ -118,21 +122,25 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
     w.walk(15.0, np.arange(0.0, 9.1, 1.0), 90.0)        # south to the room
     assert w.said == [
         'Going to Room 101. Waiting to see where you are',
-        '!Route to Room 101, 65 feet. Walk straight ahead 40 feet',
-        '!You are going the wrong way. Turn around, then walk 34 feet',
-        'In 11 feet, turn right',
-        # 1 m before the corner: 3 o'clock would walk along the branch's west wall from
-        # its corner, which the body meets; 2 o'clock walks into the branch
-        "Turn right to 2 o'clock, then walk 11 feet",
-        # 2 m past the branch: back round its corner, a taut path (south-west first)
-        "!You are off the route. New route: Sharp right to 5 o'clock, then walk 5 feet",
+        # the comfortable route keeps 0.6 m from the corridor's walls round the branch's
+        # corner: 43 feet to it, not the taut 40
+        '!Route to Room 101, 70 feet. Walk straight ahead 43 feet',
+        # steps are chosen for a traveller who turns 17 deg too far (25 for a slight
+        # turn; test_steps_expect_the_turn_error compares): a sharp left, made as 167 deg,
+        # walks down the corridor's middle; a turn around, made as 197, into its side
+        "!You are going the wrong way. Sharp left to 7 o'clock, then walk 36 feet",
+        'In 12 feet, turn right',
+        # 1 m before the corner: 2 o'clock, made as 77 deg, into the branch's mouth
+        "Turn right to 2 o'clock, then walk 4 feet",
+        # 2 m past the branch: back round its corner, 5 o'clock made as 167 deg
+        "!You are off the route. New route: Sharp right to 5 o'clock, then walk 10 feet",
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
         # found again: the current step from the new heading, at once: back west to
         # the branch's mouth
-        'Walk straight ahead 11 feet',
+        'Walk straight ahead 13 feet',
         # the turn is said within turn_radius_m (0.75 m) of the corner: this walker is
-        # there already facing south, so the step is straight ahead, to the room 9 m away
-        'Walk straight ahead 30 feet',
+        # there already facing south, so the step is straight ahead, to the room 8 m away
+        'Walk straight ahead 26 feet',
         "!You have arrived at Room 101, on your left at 9 o'clock",
     ]
     assert g.replans == 2
@@ -187,13 +195,17 @@ def test_start_goes_to_nearest_reachable_node_without_doubling_back(planner):
 
 def test_route_never_crosses_walls(planner):
     """From inside the south branch to the east end the route rounds the junction's corner."""
+    taut = t_corridor_planner(comfort_m=0.0).plan(px(15, 8), 'Room 110')
     r = planner.plan(px(15, 8), 'Room 110')
-    gap = planner.clearance_index(0.3 / MPP).min_distance(r.points_px[:-1], r.points_px[1:])
-    assert np.all(gap * MPP >= 0.3 - 1e-9)
+    for route, clearance in ((taut, 0.3), (r, COMFORT_M)):
+        gap = planner.clearance_index(clearance / MPP).min_distance(route.points_px[:-1],
+                                                                    route.points_px[1:])
+        assert np.all(gap * MPP >= clearance - 0.1)   # the grid path: 0.1 m cells
     # Taut: much shorter than the L through the corridor centre lines, a little longer than
-    # touching the corner at (16, 1) m (it keeps the 0.3 m clearance round it).
+    # touching the corner at (16, 1) m (it keeps the 0.3 m clearance round it); the
+    # comfortable route keeps 0.6 m round it, a little longer again.
     touching = np.hypot(1.0, 7.0) + np.hypot(14.0, 1.0)
-    assert touching < r.length_m < touching + 0.6 < 8 + 15
+    assert touching < taut.length_m < touching + 0.6 < r.length_m < touching + 1.2 < 8 + 15
 
 
 def test_stop_and_repeat(planner):
@@ -227,18 +239,17 @@ def test_graph_without_clearance_routes_on_its_own_edges():
 
 def test_next_step_is_from_the_traveller_now(planner):
     """Say what is next: the current leg from the traveller's heading and what is left of it."""
-    g = Guidance(planner, GuidanceConfig(start_confirmations=1))
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1, **EXACT_TURNS))
     assert [p.text for p in g.next_step(0.0)] == ['There is no route. Choose a destination first']
     g.set_destination('Room 101', 0.0)
     assert [p.text for p in g.next_step(0.5)] == [
         'Going to Room 101. Waiting to see where you are']
     g.update_pose(*px(2, 0), 0.0, 1.0)
-    assert [p.text for p in g.next_step(1.5)] == ['Walk straight ahead 40 feet']
+    assert [p.text for p in g.next_step(1.5)] == ['Walk straight ahead 43 feet']
     g.update_pose(*px(8, 0), 90.0, 3.0)          # 6 m on in 2 s, looking south
-    # the spoken 9 o'clock is 4 deg from the route's direction: what is left of the leg
-    # (6.28 m) times the cosine of that rounding, 20 feet; asked again, the same
-    assert [p.text for p in g.next_step(3.5)] == ["Turn left to 9 o'clock, then walk 20 feet"]
-    assert [p.text for p in g.next_step(3.6)] == ["Turn left to 9 o'clock, then walk 20 feet"]
+    # what is left of the leg to the branch's corner, 23 feet; asked again, the same
+    assert [p.text for p in g.next_step(3.5)] == ["Turn left to 9 o'clock, then walk 23 feet"]
+    assert [p.text for p in g.next_step(3.6)] == ["Turn left to 9 o'clock, then walk 23 feet"]
 
 
 def test_pose_outside_the_map_waits_for_a_better_one(planner):
@@ -277,9 +288,9 @@ def test_route_start_is_not_replaced_in_the_speech_queue_by_the_next_step(planne
     w.walk(np.arange(3.0, 12.1, 1.0), 0.0, 0.0)       # nothing taken from the queue yet
     for message in w.said:
         queue.put(message)
-    assert w.said == ['In 11 feet, turn right']
-    assert queue.pending() == ['Route to Room 101, 65 feet. Walk straight ahead 40 feet',
-                               'In 11 feet, turn right']
+    assert w.said == ['In 12 feet, turn right']
+    assert queue.pending() == ['Route to Room 101, 70 feet. Walk straight ahead 43 feet',
+                               'In 12 feet, turn right']
 
 
 def test_a_suspect_pose_during_navigation_is_not_said_unreachable(planner):
@@ -311,10 +322,10 @@ def test_a_re_plan_needs_two_poses_astray(planner):
 
 def test_a_first_leg_of_a_step_is_skipped(planner):
     """At a corner, the route starts with the turn, not 'walk 1 foot' and a turn at once."""
-    g = Guidance(planner, GuidanceConfig(start_confirmations=1))
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1, **EXACT_TURNS))
     g.update_pose(*px(14.6, 0.0), 0.0, 0.0)                 # 0.4 m before the branch
     [start] = g.set_destination('Room 101', 0.0)
-    assert start.text.endswith("Turn right to 3 o'clock, then walk 30 feet")
+    assert start.text.endswith("Turn right to 3 o'clock, then walk 29 feet"), start.text
     assert g.update_pose(*px(14.6, 0.0), 0.0, 1.0) == []    # nothing more while standing
 
 
@@ -416,17 +427,18 @@ def test_walked_past_the_door_with_the_route_behind_the_wall_is_off_the_route():
 
 def test_the_next_step_follows_a_walked_step_once_the_traveller_stands(planner):
     """A step shortened before a wall is followed by the next once walked, without asking."""
-    g = Guidance(planner, GuidanceConfig(start_confirmations=1))
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1, **EXACT_TURNS))
     g.update_pose(*px(3.0, 0.7), 80.0, 0.0)       # facing the south wall, 0.3 m from it
     [start] = g.set_destination('Room 101', 0.0)
-    # 8 o'clock: 120 deg left, heading 320; 1 m, not the leg's 11 m (walls ahead and beside)
-    assert start.text.endswith("Turn left to 8 o'clock, then walk 3 feet"), start.text
-    h = np.radians(320.0)
-    step = np.array([np.cos(h), np.sin(h)]) * 1.0 / MPP   # the step, in pixels
+    # 9 o'clock: heading 350, away from the wall and down the corridor; 22 feet, short of
+    # the branch (the leg's end, 12 m on) where the route turns
+    assert start.text.endswith("Turn left to 9 o'clock, then walk 22 feet"), start.text
+    h = np.radians(350.0)
+    step = np.array([np.cos(h), np.sin(h)]) * 22 * 0.3048 / MPP   # the step, in pixels
     here = np.array(px(3.0, 0.7), float)
     assert g.update_pose(*here, 80.0, 1.0) == []           # the sentence is still being said
-    assert g.update_pose(*here, 320.0, 7.0) == []          # heard and turned: it walks now
-    assert g.update_pose(*(here + 0.5 * step), 320.0, 7.5) == []   # half way
-    assert g.update_pose(*(here + step), 320.0, 8.0) == []  # at its end, but still moving
-    [nxt] = g.update_pose(*(here + step), 320.0, 8.5)      # standing there: the next step
+    assert g.update_pose(*here, 350.0, 7.0) == []          # heard and turned: it walks now
+    assert g.update_pose(*(here + 0.5 * step), 350.0, 10.0) == []   # half way
+    assert g.update_pose(*(here + step), 350.0, 13.0) == []  # at its end, but still moving
+    [nxt] = g.update_pose(*(here + step), 350.0, 13.5)      # standing there: the next step
     assert nxt.kind == 'step' and 'walk' in nxt.text.lower(), nxt

@@ -16,7 +16,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from unav_ros.navigation.graph import build_navigable_graph
-from unav_ros.navigation.route import Place, RoutePlanner
+from unav_ros.navigation.route import COMFORT_M, Place, RoutePlanner
 from unav_ros.navigation.segments import segment_segment_distance
 
 CLEARANCE_M = 0.25
@@ -79,8 +79,15 @@ def building():
     return small_building()
 
 
-def test_routes_between_all_destinations_are_wall_free_and_near_shortest(building):
-    """Every destination pair has a route; it never crosses a wall; <= 1.1x the true shortest."""
+@pytest.mark.parametrize('comfort_m, worst, median', [(0.0, 1.1, 1.05), (COMFORT_M, 1.15, 1.08)])
+def test_routes_between_all_destinations_are_wall_free_and_near_shortest(building, comfort_m,
+                                                                         worst, median):
+    """
+    Every destination pair has a route; it never crosses a wall; near the true shortest.
+
+    Taut routes are within 1.1x of it; comfortable ones, which keep 0.6 m from the walls
+    where they can, within 1.15x.
+    """
     frame, walls_m, refs_m = building['frame'], building['walls_m'], building['refs_m']
     refs_px = frame.m_to_px(refs_m)
     walls_px = frame.m_to_px(walls_m)
@@ -88,7 +95,7 @@ def test_routes_between_all_destinations_are_wall_free_and_near_shortest(buildin
     graph = build_navigable_graph(dict(zip(ids, map(tuple, refs_px))), walls_px,
                                   frame.meters_per_pixel, clearance_m=CLEARANCE_M)
     places = [Place(name, ids[i], *refs_px[i]) for name, i in building['dests']]
-    planner = RoutePlanner(graph, walls_px, frame.meters_per_pixel, places)
+    planner = RoutePlanner(graph, walls_px, frame.meters_per_pixel, places, comfort_m=comfort_m)
 
     # The independent ground truth: grid shortest paths in metres (floor frame, y up).
     layout = building['layout']
@@ -113,7 +120,7 @@ def test_routes_between_all_destinations_are_wall_free_and_near_shortest(buildin
         assert np.isfinite(truth[a, b])
         # The grid path snaps both ends to cell centres: allow half a cell diagonal each.
         ratios.append(route.length_m / (truth[a, b] + np.sqrt(2) * CELL_M))
-        assert ratios[-1] <= 1.1, f'{name_a} -> {name_b}: {route.length_m:.2f} m vs ' \
+        assert ratios[-1] <= worst, f'{name_a} -> {name_b}: {route.length_m:.2f} m vs ' \
             f'true {truth[a, b]:.2f} m'
     assert len(ratios) == len(places) * (len(places) - 1) >= 90
-    assert np.median(ratios) < 1.05
+    assert np.median(ratios) < median

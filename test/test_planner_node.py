@@ -94,13 +94,14 @@ def test_planner_node_guides_to_a_destination(t_map, tmp_path, ros_domain, ros_c
     assert [s.data for s in said] == [
         'I do not know Rom 101. Did you mean Room 101 or Room 110?',
         'Going to Room 101. Waiting to see where you are',
-        '!Route to Room 101, 65 feet. Walk straight ahead 40 feet',
+        # the comfortable route: 0.6 m from the walls round the branch's corner
+        '!Route to Room 101, 70 feet. Walk straight ahead 43 feet',
         '!I cannot see where you are. Please turn slowly.',
-        'Walk straight ahead 40 feet',             # {"command": "next"}
-        'In 11 feet, turn right',
-        # said at x = 14, 1 m before the corner: 3 o'clock would walk along the branch's
-        # west wall from its corner, which the body meets; 2 o'clock walks into the branch
-        "Turn right to 2 o'clock, then walk 11 feet",
+        'Walk straight ahead 43 feet',             # {"command": "next"}
+        'In 12 feet, turn right',
+        # the comfortable route turns 1.2 m later than the taut one, so at x = 14 the turn
+        # is not due yet; at (15, 1), in the branch and facing south: straight on to the room
+        'Walk straight ahead 25 feet',
         "!You have arrived at Room 101, on your left at 9 o'clock",
     ]
 

@@ -92,9 +92,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"Route to {out['destination']}: {out['length_m']:.1f} m ({out['length_ft']:.0f} ft), "
           f"{len(out['points'])} points")
-    for p in out['points']:
+    for i, p in enumerate(out['points']):
         print(f"  {p['x_px']:8.1f} {p['y_px']:8.1f} px  {p['x_m']:7.2f} {p['y_m']:7.2f} m"
-              f"  {p['node'] or '(start)'}")
+              f"  {p['node'] or ('(start)' if i == 0 else '')}")
     print('Instructions:')
     for i, step in enumerate(steps, 1):
         print(f'  {i}. {step}')

@@ -27,6 +27,7 @@ from unav_ros.navigation import wording
 from unav_ros.navigation.instructions import (arrival_sentence, heading_between_deg, Leg,
                                               relative_hour, route_legs)
 from unav_ros.navigation.route import Route, RouteError, RoutePlanner
+from unav_ros.navigation.step_choice import choose_step, GoalField, TurnError
 from unav_ros.status import NO_CAMERA_IMAGES
 
 LOG = logging.getLogger(__name__)
@@ -62,6 +63,13 @@ class GuidanceConfig:
     replan_confirmations: int = 2
     max_position_sigma_m: float = 0.75
     start_agree_m: float = 1.0
+    # how the traveller makes a spoken turn (the literature on blind travellers: about
+    # 17 deg too far on average, more for slight turns); steps are chosen to work for it
+    robust_steps: bool = True
+    over_rotation_deg: float = 17.0
+    slight_over_rotation_deg: float = 25.0
+    turn_spread_deg: float = 10.0
+    body_radius_m: float = 0.25
 
     def check(self) -> 'GuidanceConfig':
         """Return self if every threshold is sensible; raise ValueError naming the bad one."""
@@ -70,12 +78,13 @@ class GuidanceConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
         for name in ('look_ahead_m', 'repeat_interval_s', 'replan_interval_s', 'merge_deg',
-                     'max_position_sigma_m',
-                     'simplify_m', 'min_leg_m'):
+                     'max_position_sigma_m', 'simplify_m', 'min_leg_m', 'over_rotation_deg',
+                     'slight_over_rotation_deg', 'turn_spread_deg'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
-        if not self.start_agree_m > 0:
-            raise ValueError(f'start_agree_m must be > 0, got {self.start_agree_m}')
+        for name in ('start_agree_m', 'body_radius_m'):
+            if not getattr(self, name) > 0:
+                raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
         for name in ('failure_streak', 'start_confirmations', 'replan_confirmations'):
             if getattr(self, name) < 1:
                 raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
@@ -138,6 +147,7 @@ class Guidance:
         self._walk_start_s = math.inf   # when that sentence is likely to have been heard
         self._now = -math.inf   # the time of the latest input
         self._previous_px: Optional[np.ndarray] = None   # the pose before the latest
+        self._field: Optional[GoalField] = None   # the walk left to the route's end
 
     # --- requests ------------------------------------------------------------------------
 
@@ -282,6 +292,11 @@ class Guidance:
             return self._say([Prompt(wording.unreachable(self.destination), urgent=True,
                                      kind='error')], now)
         self.route = route
+        self._field = None
+        if self.config.robust_steps:
+            field = GoalField(self.planner.index.segments, route.points_px,
+                              self.planner.meters_per_pixel, self.config.body_radius_m)
+            self._field = field if field.ok else None
         self._routed = True
         self._start_poses = []
         self.legs = route_legs(route, self.config.merge_deg, self.config.simplify_m,
@@ -407,6 +422,19 @@ class Guidance:
         origin = self.position_px
         if origin is None:
             return nearest, walk_m, False
+        if self._field is not None:
+            cfg = self.config
+            error = TurnError(cfg.over_rotation_deg, cfg.slight_over_rotation_deg,
+                              cfg.turn_spread_deg)
+            near = [k for k in range(12) if abs(wrap_deg(k * 30.0 - rel)) <= NEAR_DEG]
+            best = choose_step(self._field, origin, self.heading_deg, walk_m, error,
+                               cfg.body_radius_m, hours=near)
+            if best is not None:
+                return best[0], best[1], False
+            best = choose_step(self._field, origin, self.heading_deg, walk_m, error,
+                               cfg.body_radius_m)
+            if best is not None:   # cornered: the wanted direction is walled off
+                return best[0], best[1], True
         mpp = self.planner.meters_per_pixel
         aim = origin + heading_unit_px(heading_deg) * (walk_m / mpp)
         near, far = [], []   # (gain, -off, hour, length): within NEAR_DEG / any other hour

@@ -15,7 +15,7 @@ from typing import List, Union
 
 from unav_ros import mapfile
 from unav_ros.geometry import FloorPlanFrame
-from unav_ros.navigation.route import Place, RoutePlanner
+from unav_ros.navigation.route import COMFORT_M, Place, RoutePlanner
 
 LOG = logging.getLogger(__name__)
 
@@ -45,9 +45,12 @@ def places_of(data: mapfile.MapData) -> List[Place]:
     return places
 
 
-def load_map_planner(map_dir: Union[str, Path]) -> MapPlanner:
+def load_map_planner(map_dir: Union[str, Path], comfort_m: float = COMFORT_M) -> MapPlanner:
     """
     Load a map directory for navigation (no local features are read).
+
+    ``comfort_m``: routes keep this far from walls where they can
+    (:class:`RoutePlanner`; 0: routes pulled taut round corners).
 
     :raises mapfile.MapError: the map is missing or damaged, or has no floor
         plan, scale or navigable graph.
@@ -61,7 +64,8 @@ def load_map_planner(map_dir: Union[str, Path]) -> MapPlanner:
         raise mapfile.MapError(f'{root}: the map has no navigable graph; rebuild navigation '
                                'with `unav map`')
     places = places_of(data)
-    planner = RoutePlanner(data.graph, data.boundaries_px, data.meters_per_pixel, places)
+    planner = RoutePlanner(data.graph, data.boundaries_px, data.meters_per_pixel, places,
+                           comfort_m=comfort_m)
     frame = FloorPlanFrame(data.meters_per_pixel, int(data.floorplan_size[1]))
     LOG.info('navigation map %s: %d reference positions, %d edges, %d destinations', root,
              data.graph.number_of_nodes(), data.graph.number_of_edges(), len(places))

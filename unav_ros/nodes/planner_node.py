@@ -26,6 +26,7 @@ from unav_ros import mapfile
 from unav_ros.geometry import quaternion_to_yaw, yaw_to_heading, yaw_to_quaternion
 from unav_ros.navigation.guidance import Guidance, GuidanceConfig
 from unav_ros.navigation.map_planner import load_map_planner
+from unav_ros.navigation.route import COMFORT_M
 from unav_ros.nodes.params import declare
 from unav_ros.nodes.spin import spin_node
 
@@ -68,13 +69,28 @@ class PlannerNode(Node):
                                          'Poses whose position standard deviation (from '
                                          'their covariance) is larger are not used, metres '
                                          '(0: use all)'),
+            robust_steps=declare(self, 'robust_steps', d.robust_steps,
+                                 'Choose each step so that it works when the turn is made '
+                                 'with the error below (false: the nearest clock hour)'),
+            over_rotation_deg=declare(self, 'over_rotation_deg', d.over_rotation_deg,
+                                      "The traveller's mean over-rotation of a turn, degrees"),
+            slight_over_rotation_deg=declare(self, 'slight_over_rotation_deg',
+                                             d.slight_over_rotation_deg,
+                                             'The same for a slight (30 degree) turn'),
+            turn_spread_deg=declare(self, 'turn_spread_deg', d.turn_spread_deg,
+                                    "The spread of the traveller's turns, degrees"),
+            body_radius_m=declare(self, 'body_radius_m', d.body_radius_m,
+                                  "The traveller's half width, for wall contact, metres"),
         )
+        comfort_m = declare(self, 'route_comfort_m', COMFORT_M,
+                            'Routes keep this far from walls where they can, metres (0: '
+                            'routes pulled taut round corners)')
         destination = declare(self, 'destination', '',
                               'Destination to guide to from start-up (empty: wait for one)')
         self.frame_id = declare(self, 'frame_id', 'map', 'Frame of poses and the route')
         if not map_dir:
             raise ValueError('parameter map_dir is required (a map directory)')
-        self.map = load_map_planner(map_dir)
+        self.map = load_map_planner(map_dir, comfort_m)
         self.guidance = Guidance(self.map.planner, config)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
