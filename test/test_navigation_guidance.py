@@ -125,22 +125,22 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # the comfortable route keeps 0.6 m from the corridor's walls round the branch's
         # corner: 43 feet to it, not the taut 40
         '!Route to Room 101, 70 feet. Walk straight ahead 43 feet',
-        # steps are chosen for a traveller who turns 17 deg too far (25 for a slight
-        # turn; test_steps_expect_the_turn_error compares): a sharp left, made as 167 deg,
-        # walks down the corridor's middle; a turn around, made as 197, into its side
-        "!You are going the wrong way. Sharp left to 7 o'clock, then walk 36 feet",
+        # steps are said from where the walker will be when the sentence ends (this one
+        # walks on at 1 m/s): 4 m further west, 49 feet back to the branch
+        '!You are going the wrong way. Turn around, then walk 49 feet',
         'In 12 feet, turn right',
-        # 1 m before the corner: 2 o'clock, made as 77 deg, into the branch's mouth
-        "Turn right to 2 o'clock, then walk 4 feet",
-        # 2 m past the branch: back round its corner, 5 o'clock made as 167 deg
-        "!You are off the route. New route: Sharp right to 5 o'clock, then walk 10 feet",
+        # 1 m before the corner, walking on: said for 3.7 m on (the look-ahead's walk),
+        # just past the branch's mouth: 4 o'clock back into it
+        "Turn right to 4 o'clock, then walk 2 feet",
+        # 2 m past the branch, walking on east: back round its corner
+        '!You are off the route. New route: Turn around, then walk 22 feet',
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
         # found again: the current step from the new heading, at once: back west to
         # the branch's mouth
         'Walk straight ahead 13 feet',
         # the turn is said within turn_radius_m (0.75 m) of the corner: this walker is
-        # there already facing south, so the step is straight ahead, to the room 8 m away
-        'Walk straight ahead 26 feet',
+        # there already facing south, so the step is straight ahead, to the room
+        'Walk straight ahead 18 feet',
         "!You have arrived at Room 101, on your left at 9 o'clock",
     ]
     assert g.replans == 2

@@ -1,9 +1,11 @@
 """The walking cost field, comfortable paths and steps chosen for an imprecise traveller."""
 
+import re
+
 import numpy as np
 import pytest
 
-from test_navigation_guidance import EXACT_TURNS, MPP, t_corridor_planner, Walker
+from test_navigation_guidance import EXACT_TURNS, MPP, px, t_corridor_planner, Walker
 from unav_ros.geometry import heading_unit_px
 from unav_ros.navigation.goal_field import GoalField, simplify, wall_distance_px
 from unav_ros.navigation.guidance import Guidance, GuidanceConfig
@@ -92,3 +94,23 @@ def test_steps_expect_the_turn_error():
     # made 17 deg too far, a sharp turn (150 deg) turns the traveller round (167 deg)
     assert "Sharp left to 7 o'clock" in said['default'] or \
         "Sharp right to 5 o'clock" in said['default'], said
+
+
+def _feet(text):
+    return int(re.search(r'(\d+) feet', text).group(1))
+
+
+def test_a_step_said_while_walking_is_worded_from_where_the_sentence_ends():
+    """Walking on at 1 m/s, the traveller makes the step about 4 m further on."""
+    planner = t_corridor_planner()
+    said = {}
+    for name, x in (('standing', 2.0), ('walking', 2.5)):
+        g = Guidance(planner, GuidanceConfig(start_confirmations=1, **EXACT_TURNS))
+        g.update_pose(*px(2.0, 0.0), 0.0, 0.0)
+        g.set_destination('Room 101', 0.0)   # along the corridor to the branch, 13 m
+        g.update_pose(*px(2.0, 0.0), 0.0, 10.0)
+        g.update_pose(*px(x, 0.0), 0.0, 10.5)
+        said[name] = g.next_step(10.6)[0].text
+    standing, walking = _feet(said['standing']), _feet(said['walking'])
+    # 0.5 m on, then 9 words at 0.45 s each at 1 m/s: about 4.5 m, 15 feet
+    assert 12 <= standing - walking <= 17, said

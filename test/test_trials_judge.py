@@ -86,3 +86,37 @@ def test_true_wrong_way_episodes_and_their_detection():
     missed = true_episodes(path, routes, [onset + 6.0], MPP, cfg)
     assert missed[0].detected_s is None and not missed[0].scripted
     assert true_episodes(path[:60], routes, [], MPP, cfg) == []        # never walked back
+
+
+def test_a_step_along_an_equally_short_route_being_followed_is_right():
+    """Round a block two ways are as short: the way being followed is not 'wrong'."""
+    # a ring corridor 2 m wide round a block (40..160 px); from the top's middle to the
+    # bottom's middle west and east are equally long
+    walls = np.array([[[0, 0], [200, 0]], [[200, 0], [200, 200]], [[200, 200], [0, 200]],
+                      [[0, 200], [0, 0]], [[40, 40], [160, 40]], [[160, 40], [160, 160]],
+                      [[160, 160], [40, 160]], [[40, 160], [40, 40]]], dtype=float)
+    corners = {'top': (100, 20), 'nw': (20, 20), 'ne': (180, 20), 'sw': (20, 180),
+               'se': (180, 180), 'bottom': (100, 180)}
+    graph = nx.Graph(clearance_m=0.3)
+    for name, (x, y) in corners.items():
+        graph.add_node(name, x_px=float(x), y_px=float(y))
+    for a, b in (('top', 'nw'), ('nw', 'sw'), ('sw', 'bottom'), ('top', 'ne'), ('ne', 'se'),
+                 ('se', 'bottom')):
+        graph.add_edge(a, b, weight=float(np.hypot(*np.subtract(corners[a], corners[b]))) * MPP)
+    planner = RoutePlanner(graph, walls, MPP, [Place('Lab', 'bottom', 100.0, 180.0)],
+                           corner_waypoints=False)
+    judge = Judge(planner, 'Lab', [100.0, 180.0], JudgeConfig())
+    true = planner.plan([100.0, 20.0], 'Lab').points_px
+    west = true[1][0] < 100.0
+    other = np.array([[100.0, 20.0], [20.0 if not west else 180.0, 20.0],
+                      [20.0 if not west else 180.0, 180.0], [100.0, 180.0]])
+    other_heading = 180.0 if not west else 0.0
+    step = parse(wording.turn_then_walk(12, 3.0))
+    pose = TruePose(100.0, 20.0, other_heading)
+    assert judge.judge(step, pose).wrong                          # against the planner's way
+    assert not judge.judge(step, pose, followed_route_px=other).wrong   # as short: right
+    north = TruePose(100.0, 20.0, 270.0)                           # into the corridor's wall
+    assert judge.judge(step, north, followed_route_px=other).wrong
+    # a followed route much longer than the true one does not excuse the step
+    detour = np.concatenate([other[:2], [[20.0 if not west else 180.0, 400.0]], other[2:]])
+    assert judge.judge(step, pose, followed_route_px=detour).wrong

@@ -38,6 +38,10 @@ STEP_DONE_M = 0.3     # a step is walked when the traveller is this close to its
 STILL_M = 0.1         # and has moved less than this since the previous pose
 NEAR_DEG = 40.0       # a step's clock hour is this close to the wanted direction (or walled)
 SECONDS_PER_WORD = 0.45   # a spoken sentence's length (espeak-ng at 160 wpm: 0.375) + latency
+STEP_SENTENCE_S = 9 * SECONDS_PER_WORD   # "Turn left to 10 o'clock, then walk 12 feet"
+MIN_WALKING_MPS = 0.2    # slower than this between two poses is standing
+MAX_WALKING_MPS = 2.0
+MAX_POSE_GAP_S = 2.0     # poses farther apart in time tell nothing of the walking speed
 
 IDLE, WAITING, NAVIGATING, ARRIVED = 'idle', 'waiting', 'navigating', 'arrived'
 _REPLAN_WORDING = {'off_route': wording.off_route, 'wrong_way': wording.wrong_way}
@@ -147,6 +151,8 @@ class Guidance:
         self._walk_start_s = math.inf   # when that sentence is likely to have been heard
         self._now = -math.inf   # the time of the latest input
         self._previous_px: Optional[np.ndarray] = None   # the pose before the latest
+        self._previous_t = -math.inf   # and its time
+        self._pose_t = -math.inf   # the time of the latest pose
         self._field: Optional[GoalField] = None   # the walk left to the route's end
 
     # --- requests ------------------------------------------------------------------------
@@ -236,8 +242,9 @@ class Guidance:
             self.imprecise += 1
             return self._lost_after(self.imprecise, now)
         self.imprecise = 0
-        self._previous_px = self.position_px
+        self._previous_px, self._previous_t = self.position_px, self._pose_t
         self.position_px = np.array([x_px, y_px], dtype=np.float64)
+        self._pose_t = now
         self.heading_deg = float(heading_deg)
         self.failures = 0
         if self.state == WAITING:
@@ -374,11 +381,54 @@ class Guidance:
                 self.legs[k].start_m - along <= cfg.look_ahead_m:
             self._look_ahead_said.add(k)
             hour = relative_hour(self.legs[k - 1].heading_deg, self.legs[k].heading_deg)
-            return [Prompt(wording.look_ahead(self.legs[k].start_m - along, hour, cfg.units),
-                           kind='look_ahead')]
+            prompt = Prompt(wording.look_ahead(self.legs[k].start_m - along, hour, cfg.units),
+                            kind='look_ahead')
+            # a traveller standing when told 'in 10 feet, turn left' walks the 10 feet: the
+            # next step is due once that is walked (said at once, a second step sent a
+            # closed-loop traveller on from where the look-ahead's walk had taken it)
+            self._walk_from, self._walk_m = None, self.legs[k].start_m - along
+            self._walk_start_s = self._now + SECONDS_PER_WORD * len(prompt.text.split())
+            return [prompt]
         return []
 
     def _word_step(self, k: int, along: float) -> _Step:
+        """
+        Say leg ``k`` from where the traveller will be when the sentence ends.
+
+        A traveller still walking the last step goes on while this one is spoken
+        (:meth:`_ahead_when_heard`), and makes it from there: said from the pose now,
+        a step walked from 1-3 m on ran into the wall in the closed-loop trials.
+        """
+        here = self.position_px
+        ahead_m = self._ahead_when_heard()
+        if ahead_m > 0:
+            self.position_px = here + heading_unit_px(self.heading_deg) * (
+                ahead_m / self.planner.meters_per_pixel)
+            along += ahead_m
+        try:
+            return self._word_step_from_here(k, along)
+        finally:
+            self.position_px = here
+
+    def _ahead_when_heard(self) -> float:
+        """Return how far (m) the traveller walks on while a step is spoken (0: standing)."""
+        dt = self._pose_t - self._previous_t
+        if self._previous_px is None or not 0 < dt <= MAX_POSE_GAP_S:
+            return 0.0
+        mpp = self.planner.meters_per_pixel
+        speed = float(np.linalg.norm(self.position_px - self._previous_px)) * mpp / dt
+        if speed < MIN_WALKING_MPS:
+            return 0.0
+        ahead = min(speed, MAX_WALKING_MPS) * STEP_SENTENCE_S
+        if self._walk_m is not None and self._walk_from is not None:
+            walked = float(np.linalg.norm(self.position_px - self._walk_from)) * mpp
+            ahead = min(ahead, max(self._walk_m - walked, 0.0))   # the last step ends there
+        if ahead <= 0:
+            return 0.0
+        hit = self.planner.body_hit_m(self.position_px, self.heading_deg, ahead)
+        return max(0.0, min(ahead, hit - SAFE_MARGIN_M)) if hit is not None else ahead
+
+    def _word_step_from_here(self, k: int, along: float) -> _Step:
         """
         Say leg ``k`` from the traveller's heading: 'turn to H o'clock, then walk N'.
 

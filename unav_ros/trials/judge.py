@@ -7,7 +7,11 @@ A prompt is wrong when, at the moment it started to be spoken:
   true route: the route the planner would plan from the true position, any of
   whose segments starting within ``window_m`` (2 m) of it counts, so a turn said
   just before its corner is right (segments, not the merged legs guidance speaks:
-  a merge that cuts through a wall must not excuse its step);
+  a merge that cuts through a wall must not excuse its step); the route being
+  followed counts too where it is as short from the true position (within
+  ``same_length`` of the true route's length, plus ``window_m``), in sight: round
+  a block of rooms two ways can be equally short, and the planner's choice flips
+  between them with a few centimetres of the start;
 * its look-ahead names a turn that the true route does not make within
   ``window_m`` of the spoken distance (the turn's angle within ``angle_tol_deg``);
 * it says "off the route" or "wrong way" while the true pose was on the route
@@ -45,6 +49,7 @@ class JudgeConfig:
     early_s: float = 2.0
     off_route_m: float = 3.0
     wrong_way_m: float = 3.0
+    same_length: float = 0.1
 
 
 @dataclass
@@ -113,11 +118,13 @@ class Judge:
             * self.mpp
 
     def judge(self, heard: Heard, pose: TruePose,
-              previous_route_px: Optional[np.ndarray] = None) -> Verdict:
+              previous_route_px: Optional[np.ndarray] = None,
+              followed_route_px: Optional[np.ndarray] = None) -> Verdict:
         """
         Judge one sentence spoken while the traveller stood at ``pose``.
 
-        ``previous_route_px``: the route being followed when a re-plan was said.
+        ``previous_route_px``: the route being followed when a re-plan was said;
+        ``followed_route_px``: the route being followed when a step was said.
         """
         cfg = self.config
         if heard.kind in FAILING_KINDS:
@@ -139,12 +146,13 @@ class Judge:
                 return Verdict(True, True, f'{heard.kind} said {off_px * self.mpp:.1f} m from '
                                f'the route, heading {along:.0f} deg from it')
         if heard.has_step:
-            return self._judge_step(heard, pose)
+            return self._judge_step(heard, pose, followed_route_px)
         if heard.kind == 'look_ahead':
             return self._judge_look_ahead(heard, pose)
         return Verdict(False)
 
-    def _judge_step(self, heard: Heard, pose: TruePose) -> Verdict:
+    def _judge_step(self, heard: Heard, pose: TruePose,
+                    followed_px: Optional[np.ndarray] = None) -> Verdict:
         cfg = self.config
         if self.distance_to_destination_m(pose) <= cfg.arrival_m:
             return Verdict(True)   # at the destination any short step is harmless
@@ -157,10 +165,34 @@ class Judge:
                     if start <= cfg.window_m and np.any(a != b)]
         said = pose.heading_deg + heard.turn_deg
         best = min(heading_difference_deg(said, h) for h in headings)
+        if best > cfg.angle_tol_deg and followed_px is not None:
+            best = min(best, self._followed_off_deg(said, pose, followed_px, route.length_m))
         if best <= cfg.angle_tol_deg:
             return Verdict(True)
         return Verdict(True, True, f'step points {best:.0f} deg off the true route '
                        f'(true route at {headings[0]:.0f} deg, said {said % 360:.0f})')
+
+    def _followed_off_deg(self, said: float, pose: TruePose, followed_px: np.ndarray,
+                          true_length_m: float) -> float:
+        """How far the step points from the followed route, if that is as short (else inf)."""
+        cfg = self.config
+        pts = np.asarray(followed_px, np.float64).reshape(-1, 2)
+        if len(pts) < 2:
+            return math.inf
+        here = np.array([pose.x_px, pose.y_px])
+        along_px, off_px, _, nearest = _project(pts, here)
+        total_px = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        left_m = (off_px + total_px - along_px) * self.mpp
+        if left_m > true_length_m * (1.0 + cfg.same_length) + cfg.window_m or \
+                not self.planner.is_clear(here, nearest):
+            return math.inf
+        ends = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        headings = [heading_between_deg(here, nearest)] if off_px > 1e-6 else []
+        headings += [heading_between_deg(a, b) for a, b, s0, s1 in
+                     zip(pts[:-1], pts[1:], ends[:-1], ends[1:])
+                     if s1 > along_px and s0 <= along_px + cfg.window_m / self.mpp
+                     and np.any(a != b)]
+        return min((heading_difference_deg(said, h) for h in headings), default=math.inf)
 
     def _judge_look_ahead(self, heard: Heard, pose: TruePose) -> Verdict:
         cfg = self.config
@@ -194,6 +226,13 @@ class Episode:
     def delay_s(self) -> Optional[float]:
         """Seconds from onset to the announcing re-plan sentence."""
         return None if self.detected_s is None else self.detected_s - self.start_s
+
+
+def route_at(routes: Sequence[Tuple[float, Optional[np.ndarray]]],
+             t: float) -> Optional[np.ndarray]:
+    """Return the route being followed at ``t`` (the latest published at or before it)."""
+    changes = [r for ts, r in routes if ts <= t + 1e-9]
+    return changes[-1] if changes else None
 
 
 def route_before(routes: Sequence[Tuple[float, Optional[np.ndarray]]],

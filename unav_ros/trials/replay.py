@@ -12,7 +12,8 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from unav_ros.trials.grammar import parse, REPLAN_KINDS, UnknownSentence
-from unav_ros.trials.judge import Judge, JudgeConfig, route_before, true_episodes, TruePose
+from unav_ros.trials.judge import (Judge, JudgeConfig, route_at, route_before, true_episodes,
+                                   TruePose)
 from unav_ros.trials.metrics import longest_silence_s
 
 
@@ -52,7 +53,7 @@ def score_replay(site, planner, spoken: Sequence[Dict[str, Any]],
             continue
         verdict = judge.judge(heard, pose_at(start),
                               route_before(routes, start) if heard.kind in REPLAN_KINDS
-                              else None)
+                              else None, route_at(routes, start))
         judged.append({'start_s': round(start, 3),
                        'end_s': round(start + float(s.get('duration_s', 0.0)), 3),
                        'text': heard.text, 'kind': heard.kind, 'judged': verdict.judged,

@@ -40,7 +40,8 @@ import numpy as np
 from unav_ros.bag.frames import ns_to_stamp, stamp_to_ns
 from unav_ros.geometry import quaternion_to_yaw, yaw_to_heading
 from unav_ros.trials.grammar import parse, REPLAN_KINDS, UnknownSentence
-from unav_ros.trials.judge import Judge, JudgeConfig, route_before, true_episodes, TruePose
+from unav_ros.trials.judge import (Judge, JudgeConfig, route_at, route_before, true_episodes,
+                                   TruePose)
 from unav_ros.trials.metrics import longest_silence_s
 from unav_ros.trials.scenario import time_limit_s, TrialSpec
 from unav_ros.trials.traveller import Deviation, DONE, Traveller, TravellerConfig, WALK
@@ -426,7 +427,8 @@ class TrialRun:
             previous = None
             if heard.kind in REPLAN_KINDS:
                 previous = route_before(self.routes, start)
-            verdict = self.judge.judge(heard, self.true_pose(), previous)
+            verdict = self.judge.judge(heard, self.true_pose(), previous,
+                                       route_at(self.routes, start))
             self.utterances.append(Utterance(round(start, 3), round(end, 3), text, heard.kind,
                                              round(self.traveller.x_m, 3),
                                              round(self.traveller.y_m, 3), verdict.judged,
