@@ -108,7 +108,7 @@ class Walker:
 
 
 def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
-    """Prompts in order: start, wrong way, look-ahead, turn, wrong turn, lost, turn, arrival."""
+    """Prompts in order: start, wrong way, look-ahead, walked past, lost, turn, arrival."""
     g = Guidance(planner, GuidanceConfig(repeat_interval_s=10.0, start_confirmations=1,
                                          replan_confirmations=1))
     w = Walker(g)
@@ -128,12 +128,11 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # steps are said from where the walker will be when the sentence ends (this one
         # walks on at 1 m/s): 4 m further west, 49 feet back to the branch
         '!You are going the wrong way. Turn around, then walk 49 feet',
+        # the turn is the traveller's to make where the look-ahead said: none is said at
+        # the corner (test_navigation_steps), and 1 m past where it was due, a re-plan
         'In 12 feet, turn right',
-        # 1 m before the corner, walking on: said for 3.7 m on (the look-ahead's walk),
-        # just past the branch's mouth: 4 o'clock back into it
-        "Turn right to 4 o'clock, then walk 2 feet",
         # 2 m past the branch, walking on east: back round its corner
-        '!You are off the route. New route: Turn around, then walk 22 feet',
+        "!You are off the route. New route: Sharp right to 5 o'clock, then walk 10 feet",
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
         # found again: the current step from the new heading, at once: back west to
         # the branch's mouth

@@ -99,9 +99,8 @@ def test_planner_node_guides_to_a_destination(t_map, tmp_path, ros_domain, ros_c
         '!I cannot see where you are. Please turn slowly.',
         'Walk straight ahead 43 feet',             # {"command": "next"}
         'In 12 feet, turn right',
-        # the comfortable route turns 1.2 m later than the taut one, so at x = 14 the turn
-        # is not due yet; at (15, 1), in the branch and facing south: straight on to the room
-        'Walk straight ahead 25 feet',
+        # the look-ahead's turn is the traveller's to make: this one makes it (south
+        # into the branch) and walks on to the room, so nothing more is said until arrival
         "!You have arrived at Room 101, on your left at 9 o'clock",
     ]
 

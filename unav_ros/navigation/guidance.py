@@ -42,6 +42,7 @@ STEP_SENTENCE_S = 9 * SECONDS_PER_WORD   # "Turn left to 10 o'clock, then walk 1
 MIN_WALKING_MPS = 0.2    # slower than this between two poses is standing
 MAX_WALKING_MPS = 2.0
 MAX_POSE_GAP_S = 2.0     # poses farther apart in time tell nothing of the walking speed
+LOOK_AHEAD_SLACK_M = 1.0   # walked this far past a look-ahead's turn: say the turn
 
 IDLE, WAITING, NAVIGATING, ARRIVED = 'idle', 'waiting', 'navigating', 'arrived'
 _REPLAN_WORDING = {'off_route': wording.off_route, 'wrong_way': wording.wrong_way}
@@ -149,6 +150,8 @@ class Guidance:
         self._walk_from: Optional[np.ndarray] = None   # where the last step was said
         self._walk_m: Optional[float] = None   # and how far it said to walk
         self._walk_start_s = math.inf   # when that sentence is likely to have been heard
+        self._look_ahead_walk = False   # the last walk said was a look-ahead's
+        self._held_turn = False   # and its turn, reached, is left to the traveller
         self._now = -math.inf   # the time of the latest input
         self._previous_px: Optional[np.ndarray] = None   # the pose before the latest
         self._previous_t = -math.inf   # and its time
@@ -351,6 +354,8 @@ class Guidance:
             return []
         self._best_m = max(self._best_m, along)
         prompts = self._turn_prompts(along)
+        if not prompts and self._held_turn and self._walked_past_look_ahead():
+            prompts = [self._step(self._word_step(self._leg, along))]
         if not prompts and self._step_walked():
             prompts = [self._step(self._word_step(self._leg, along))]
         return self._say(prompts, now)
@@ -366,6 +371,15 @@ class Guidance:
                 1.0, self.legs[self._leg].length_m):
             # not walked since the last step was said (it may still be being spoken or
             # turned): a new direction now would be said from a heading about to change
+            return []
+        if reached > self._leg and self._look_ahead_walk:
+            # told 'in 10 feet, turn left', the traveller makes that turn itself: a turn
+            # said now, from the heading before it, was made on top of it (a closed-loop
+            # traveller walked back the way it came); the step comes once it stands, or
+            # once it walks on more than LOOK_AHEAD_SLACK_M past where it was to turn
+            self._step_along = along
+            self._leg = reached
+            self._held_turn = True
             return []
         if reached > self._leg:
             step = self._word_step(reached, along)
@@ -388,6 +402,7 @@ class Guidance:
             # closed-loop traveller on from where the look-ahead's walk had taken it)
             self._walk_from, self._walk_m = None, self.legs[k].start_m - along
             self._walk_start_s = self._now + SECONDS_PER_WORD * len(prompt.text.split())
+            self._look_ahead_walk = True
             return [prompt]
         return []
 
@@ -599,11 +614,20 @@ class Guidance:
         """Return the prompt that says ``step`` (default: its text alone), and remember it."""
         prompt = prompt or Prompt(step.text)
         self._last_step = prompt
+        self._look_ahead_walk = self._held_turn = False
         # the traveller starts walking when the sentence ends: from then on it counts
         self._walk_from = None
         self._walk_m = step.walk_m
         self._walk_start_s = self._now + SECONDS_PER_WORD * len(prompt.text.split())
         return prompt
+
+    def _walked_past_look_ahead(self) -> bool:
+        """Tell whether the traveller walked on past a look-ahead's turn without making it."""
+        if self._walk_from is None or self._walk_m is None:
+            return False
+        moved = float(np.linalg.norm(self.position_px - self._walk_from)) * \
+            self.planner.meters_per_pixel
+        return moved > self._walk_m + LOOK_AHEAD_SLACK_M
 
     def _step_walked(self) -> bool:
         """
