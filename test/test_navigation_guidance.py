@@ -132,7 +132,7 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # the corner (test_navigation_steps), and 1 m past where it was due, a re-plan
         'In 12 feet, turn right',
         # 2 m past the branch, walking on east: back round its corner
-        "!You are off the route. New route: Sharp right to 5 o'clock, then walk 10 feet",
+        "!You are off the route. New route: Sharp right to 5 o'clock, then walk 3 feet",
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
         # found again: the current step from the new heading, at once: back west to
         # the branch's mouth

@@ -82,7 +82,7 @@ def test_a_step_out_of_a_room_works_however_the_turn_is_made():
 
 
 def test_steps_expect_the_turn_error():
-    """Facing back down the corridor: 'turn around' for an exact traveller, not otherwise."""
+    """Facing back down the corridor: a traveller expected to over-rotate gets a shorter walk."""
     planner = t_corridor_planner()
     said = {}
     for name, kw in (('exact', EXACT_TURNS), ('default', {})):
@@ -91,13 +91,12 @@ def test_steps_expect_the_turn_error():
         w.walk(4.0, 0.0, 180.0)                      # facing west, the route goes east
         said[name] = g.set_destination('Room 110', w.t)[0].text
     assert said['exact'].endswith('Turn around, then walk 85 feet'), said
-    # made 17 deg too far, a sharp turn (150 deg) turns the traveller round (167 deg)
-    assert "Sharp left to 7 o'clock" in said['default'] or \
-        "Sharp right to 5 o'clock" in said['default'], said
+    # made 17 deg too far the turn heads into the corridor's side: a shorter walk first
+    assert 'Turn around' in said['default'] and _feet(said['default']) < 80, said
 
 
 def _feet(text):
-    return int(re.search(r'(\d+) feet', text).group(1))
+    return int(re.findall(r'(\d+) feet', text)[-1])   # the step's, not the route's
 
 
 def test_a_step_said_while_walking_is_worded_from_where_the_sentence_ends():

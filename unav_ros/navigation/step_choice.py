@@ -43,8 +43,11 @@ class TurnError:
         if size < 1e-9:
             return np.zeros(1), np.ones(1)
         over = self.slight_over_rotation_deg if size <= 30.0 else self.over_rotation_deg
-        made = np.maximum(size + over + self.spread_deg * np.array([-1.0, 0.0, 1.0]), 0.0)
-        return np.copysign(made, turn_deg), np.array([0.25, 0.5, 0.25])
+        # as expected, a spread either side, and exactly as told (a traveller who does
+        # not over-rotate must not be walked into a wall either)
+        made = np.maximum(size + np.array([over - self.spread_deg, over,
+                                           over + self.spread_deg, 0.0]), 0.0)
+        return np.copysign(made, turn_deg), np.array([0.2, 0.4, 0.2, 0.2])
 
 
 def choose_step(field: GoalField, origin_px: Sequence[float], heading_deg: float,
