@@ -58,6 +58,12 @@ planner_node:
     off_route_m: 3.0
     repeat_interval_s: 10.0
     failure_streak: 3
+    route_comfort_m: 0.6         # routes keep this far from walls where they can (0: taut)
+    # how this traveller makes a spoken turn (the literature: 17 deg too far on average,
+    # 25 for slight turns, spread 10); steps are chosen to work for it and for an exact turn
+    over_rotation_deg: 17.0
+    slight_over_rotation_deg: 25.0
+    turn_spread_deg: 10.0
 
 speech_node:
   ros__parameters:

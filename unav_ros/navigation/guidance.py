@@ -9,7 +9,9 @@ traveller's own heading, announces arrival within ``arrival_radius_m``,
 re-plans when the traveller strays more than ``off_route_m`` from the route or
 walks back more than ``wrong_way_m`` against it, asks the traveller to turn
 slowly after ``failure_streak`` localization failures in a row, and does not
-repeat the same prompt within ``repeat_interval_s``. The poses are believed as
+repeat the same prompt within ``repeat_interval_s``. Each step's clock hour and
+distance are chosen so that the step works however the traveller makes the turn
+(:mod:`unav_ros.navigation.step_choice`). The poses are believed as
 given: outliers, jumps and walls are the tracker's business
 (:mod:`unav_ros.tracking`, in the localizer node), which publishes only a pose it
 believes.
