@@ -88,12 +88,16 @@ def test_xfeat_features_are_inside_image_and_unit_norm(xfeat, room_images):
 
 
 def test_xfeat_batch_equals_single_and_gray_equals_bgr(xfeat, room_images):
-    """Batched extraction equals one-by-one; gray input equals BGR."""
+    """Batched extraction equals one-by-one (in any order); gray input equals BGR."""
     singles = [xfeat.extract(im) for im in room_images[:2]]
     batch = xfeat.extract_batch(room_images[:2])
     for a, b in zip(singles, batch):
-        np.testing.assert_allclose(a.keypoints, b.keypoints, atol=1e-3)
-        np.testing.assert_allclose(a.descriptors, b.descriptors, atol=1e-4)
+        # keypoints of equal score may come in either order: the batch's float sums
+        # differ in the last bits (two of 512 swapped places on one CPU)
+        ia = np.lexsort((a.keypoints[:, 1].round(2), a.keypoints[:, 0].round(2)))
+        ib = np.lexsort((b.keypoints[:, 1].round(2), b.keypoints[:, 0].round(2)))
+        np.testing.assert_allclose(a.keypoints[ia], b.keypoints[ib], atol=1e-3)
+        np.testing.assert_allclose(a.descriptors[ia], b.descriptors[ib], atol=1e-4)
     gray = xfeat.extract(cv2.cvtColor(room_images[0], cv2.COLOR_BGR2GRAY))
     np.testing.assert_allclose(gray.keypoints, singles[0].keypoints, atol=1e-3)
 
