@@ -27,7 +27,9 @@ def test_a_short_trial_arrives_through_the_real_nodes(small_site, accuracy_map, 
                      start_heading_deg=0.0, destination='Room 102', route_m=4.5,
                      fov_deg=70.0, camera_height_m=1.45)
     result = run_trial(site, accuracy_map, spec, tmp_path / 'trial', ros_domain,
-                       TrialSettings(speed=4.0, time_limit_s=90.0, traveller=EXACT))
+                       # 150 s: in a clean-clone run on two loaded cores the localizer
+                       # lost the traveller at the door and 90 s ran out once
+                       TrialSettings(speed=4.0, time_limit_s=150.0, traveller=EXACT))
     m = result.metrics
     heard = [u.text for u in result.utterances]
     assert m['unknown_sentences'] == 0, heard
