@@ -310,11 +310,15 @@ class RoutePlanner:
         c = self.graph.graph.get('clearance_m', 0.0) / self.meters_per_pixel
         if c <= 0:   # a graph built without a clearance: keep its own edges
             return points, nodes
+        points, keep = self._pull_taut(points, c)
+        return points, [nodes[k] for k in keep]
+
+    def _pull_taut(self, points: np.ndarray, c: float) -> Tuple[np.ndarray, List[int]]:
+        """String-pull, then pull taut keeping ``c`` px (the start may be closer); kept indices."""
         index = self.clearance_index(c)
         start_gap = min(c, 0.99 * float(index.min_distance(points[:1], points[:1])[0]))
         keep = shortcut_path(points, index, c, start_clearance=start_gap)
-        points, nodes = points[keep], [nodes[k] for k in keep]
-        return tighten_path(points, index, c, start_clearance=start_gap), nodes
+        return tighten_path(points[keep], index, c, start_clearance=start_gap), keep
 
     def _comfortable(self, points: np.ndarray,
                      nodes: List[Optional[str]]) -> Tuple[np.ndarray, List[Optional[str]]]:
@@ -327,11 +331,7 @@ class RoutePlanner:
         inner = path[1:-1] if len(path) > 2 else path[:0]
         out = np.concatenate([points[:1], inner, points[-1:]])
         # the grid's path, string-pulled and pulled taut wherever that keeps comfort_m
-        c = self.comfort_m / self.meters_per_pixel
-        index = self.clearance_index(c)
-        start_gap = min(c, 0.99 * float(index.min_distance(out[:1], out[:1])[0]))
-        out = out[shortcut_path(out, index, c, start_clearance=start_gap)]
-        out = tighten_path(out, index, c, start_clearance=start_gap)
+        out, _ = self._pull_taut(out, self.comfort_m / self.meters_per_pixel)
         return out, [nodes[0]] + [None] * (len(out) - 2) + [nodes[-1]]
 
     def clearance_index(self, clearance_px: float) -> SegmentIndex:

@@ -22,7 +22,7 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
-from unav_ros.geometry import heading_unit_px, wrap_deg
+from unav_ros.geometry import heading_unit_px
 from unav_ros.navigation.goal_field import GoalField, wall_distance_px
 
 SAMPLE_M = 0.05       # a walk is followed this finely for wall contact
@@ -93,8 +93,3 @@ def choose_step(field: GoalField, origin_px: Sequence[float], heading_deg: float
     if best is None or not math.isfinite(here) or best[2] >= here - 0.05:
         return None
     return best
-
-
-def hour_heading_deg(heading_deg: float, hour: int) -> float:
-    """Return the floor-plan heading of a clock hour seen from ``heading_deg``."""
-    return float(wrap_deg(heading_deg + 30.0 * (hour % 12)))
