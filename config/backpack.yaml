@@ -44,6 +44,7 @@ localizer_node:
     gate_chi2: 16.27             # a fix farther than this (Mahalanobis^2) is an outlier
     confirm_fixes: 2             # agreeing fixes before a new track is published
     relocalize_fixes: 3          # agreeing outliers in a row that move the track (a jump)
+    relocalize_min_s: 2.0        # ... over at least this long
     lost_after_s: 6.0            # no accepted fix this long: the track is dropped
     prior_guided: true           # localize near the tracked pose first (fewer candidates)
     focal_learn_fixes: 10        # learn the camera's focal length from 10 confident fixes

@@ -44,5 +44,6 @@ def test_kidnapping_splices_far_walks_and_times_the_recovery():
     walks = [straight_walk(0.0, 0.0, 16, seed=1), straight_walk(0.0, 20.0, 16, seed=2)]
     [k, back] = bt.kidnap(walks, None)
     assert k['jump_m'] >= bt.KIDNAP_M and back['jump_m'] >= bt.KIDNAP_M
-    assert 0.0 < k['relocalized_s'] <= 1.5 and 0.0 < back['relocalized_s'] <= 1.5
-    assert math.isclose(k['relocalized_s'], 1.0)   # three agreeing fixes at 2 Hz
+    assert 0.0 < k['relocalized_s'] <= 2.5 and 0.0 < back['relocalized_s'] <= 2.5
+    # agreeing fixes over relocalize_min_s (2 s): the fifth at 2 Hz
+    assert math.isclose(k['relocalized_s'], 2.0)

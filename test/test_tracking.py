@@ -81,17 +81,49 @@ def test_a_kidnapped_traveller_is_relocalized_by_agreeing_fixes():
     cfg = TrackerConfig()
     t = Tracker(cfg)
     walk(t, [0.5 * k for k in range(10)])            # to (4.5, 0) at t = 4.5 s
-    poses = walk(t, [15.0 + 0.5 * k for k in range(6)], y=10.0, t0=5.0, seed=1)
+    poses = walk(t, [15.0 + 0.5 * k for k in range(9)], y=10.0, t0=5.0, seed=1)
     events = [p.event for p in poses]
-    assert events[:cfg.relocalize_fixes - 1] == ['outlier'] * (cfg.relocalize_fixes - 1)
-    assert events[cfg.relocalize_fixes - 1] == 'relocalized'
-    assert all(e == 'fix' for e in events[cfg.relocalize_fixes:])
+    # relocalize_fixes agreeing outliers that span relocalize_min_s: at 2 Hz, the 5th
+    n = max(cfg.relocalize_fixes, int(round(cfg.relocalize_min_s / 0.5)) + 1)
+    assert n == 5
+    assert events[:n - 1] == ['outlier'] * (n - 1)
+    assert events[n - 1] == 'relocalized'
+    assert all(e == 'fix' for e in events[n:])
     assert all(p.believed for p in poses)
     last = poses[-1]
-    assert math.hypot(last.x_m - 17.5, last.y_m - 10.0) < 0.3
+    assert math.hypot(last.x_m - 19.0, last.y_m - 10.0) < 0.3
     # time from the jump to the first pose at the new place
     first_there = next(p for p in poses if math.hypot(p.x_m - 15, p.y_m - 10) < 3)
-    assert first_there.stamp_s - 5.0 <= 1.0 + 1e-9
+    assert first_there.stamp_s - 5.0 <= cfg.relocalize_min_s + 1e-9
+
+
+def test_outliers_scattered_over_look_alike_places_do_not_relocalize():
+    """Precise wrong fixes alternating between places 4 m apart: no walk joins them."""
+    t = Tracker()
+    walk(t, [0.0] * 8)                                   # standing at the origin
+    places = [(12.0, 3.0), (16.0, 3.0)]
+    events = [t.update(fix(4.0 + 0.5 * k, *places[k % 2])).event for k in range(10)]
+    assert 'relocalized' not in events and t.counts['relocalized'] == 0, events
+    assert events[:4] == ['outlier'] * 4
+
+
+@pytest.mark.parametrize('after_s, moves', [(0.5, False), (3.0, True)])
+def test_a_precise_fix_moves_the_track_no_further_than_a_walk(after_s, moves):
+    """
+    A precise fix 3 m from a standing traveller, taken even by a wide gate.
+
+    Half a second later no one has walked there (2 m/s plus a fix sigma: 1.2 m): the
+    track stays. Three seconds later someone could have: the track follows.
+    """
+    for seed in (0, 1, 2):
+        t = Tracker(TrackerConfig(gate_chi2=1000.0, seed=seed))
+        walk(t, [0.0] * 8, noise=0.02)                   # standing at the origin until 3.5 s
+        pose = t.update(fix(3.5 + after_s, 3.0, 0.0, sigma=0.05))
+        assert pose.event == 'fix'
+        if moves:
+            assert pose.x_m > 2.0, (seed, pose)
+        else:
+            assert math.hypot(pose.x_m, pose.y_m) < 0.5, (seed, pose)
 
 
 def test_fixes_alternating_between_look_alike_places_are_never_believed():
@@ -140,7 +172,9 @@ def test_a_clock_going_back_resets_the_track():
 
 @pytest.mark.parametrize('bad', [{'particles': 3}, {'max_speed_mps': 0.0},
                                  {'gate_chi2': float('nan')}, {'confirm_fixes': 0},
-                                 {'relocalize_fixes': 0}, {'lost_after_s': -1.0}])
+                                 {'relocalize_fixes': 0}, {'lost_after_s': -1.0},
+                                 {'relocalize_min_s': -1.0},
+                                 {'likelihood_floor_chi2': 0.0}])
 def test_bad_options_are_named(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         Tracker(TrackerConfig(**bad))

@@ -94,11 +94,16 @@ TRACKER_HELP = {
                  'an outlier (16.27: 99.9 %, 3 degrees of freedom)',
     'confirm_fixes': 'Agreeing fixes before a new track is published (1: the first fix)',
     'relocalize_fixes': 'Agreeing outliers in a row that move the track there (a jump)',
+    'relocalize_min_s': 'Least seconds those agreeing outliers must span (a traveller '
+                        'standing before a look-alike view repeats one wrong fix)',
     'lost_after_s': 'Seconds without an accepted fix before the track is dropped',
     'max_sigma_m': 'A track broader than this (metres) is dropped',
     'inject_share': 'Share of the particles moved to an accepted precise fix (wall '
                     'permitting)',
     'inject_max_sigma_m': 'Only fixes this precise (metres, after the floor) move particles',
+    'likelihood_floor_chi2': 'Squared Mahalanobis distance from a fix beyond which a '
+                             "particle's weight falls no further (a wrong fix cannot prune "
+                             'the particles where the traveller is)',
     'seed': 'Random seed of the particle filter',
 }
 

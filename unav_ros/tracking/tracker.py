@@ -16,13 +16,31 @@ particles by its likelihood; one outside it is an outlier and changes nothing.
 The covariances are floored (``min_fix_sigma_m``, ``min_fix_sigma_yaw_deg``):
 PnP reports centimetres, but its errors on a walk are a few decimetres.
 
+Fixes can be confidently wrong: facing a plain wall or a door that looks like
+another, the localizer reports 100 PnP inliers and 0.1 m for a place metres away
+(a closed-loop trial through the nodes: 27 of 133 fixes more than 1 m off, their
+reported sigma 0.13 m in the median), and a traveller standing there gets the same
+wrong answer frame after frame. Hence two safeguards beyond the gate:
+
+* the likelihood is a Gaussian with a floor, the mixture of a right fix and a wrong
+  one anywhere in the building: beyond ``likelihood_floor_chi2`` (16, 4 sigma: a
+  one-in-five outlier spread over a few hundred square metres is as likely there)
+  a particle's weight falls no further, so one wrong fix cannot prune the particles
+  where the traveller is and hand the track to the cloud's tail near the fix;
+* a precise fix moves particles to itself (``inject_share``) only from where they
+  could have walked since the last fix (``max_speed_mps``), so a track cannot jump
+  further than a person can walk, however precise the fix claims to be.
+
 States: ``none`` (no track), ``tentative`` (started from a fix, not yet believed)
 and ``tracking``. A track is believed once ``confirm_fixes`` fixes in a row agree
 with it; a fix that disagrees with a tentative track starts a new one from that fix,
 so fixes that alternate between two look-alike places never confirm either. A
 believed track that keeps receiving outliers re-localizes when
-``relocalize_fixes`` of them in a row agree with each other (a kidnapped traveller,
-or a track that was wrong). With no accepted fix for ``lost_after_s`` seconds, or a
+``relocalize_fixes`` of them in a row, over at least ``relocalize_min_s``, agree
+with each other (a kidnapped traveller, or a track that was wrong): each within a
+walk of the one before (``max_speed_mps`` times the time between them, plus three
+standard deviations of the two fixes), so that look-alike answers scattered over
+the building do not add up to one place. With no accepted fix for ``lost_after_s`` seconds, or a
 cloud broader than ``max_sigma_m``, the track is dropped. A fix older than the
 track by more than a second (a replayed bag looping) resets it.
 
@@ -58,20 +76,26 @@ class TrackerConfig:
     gate_chi2: float = 16.27   # chi-square, 3 degrees of freedom, 99.9 %
     confirm_fixes: int = 2
     relocalize_fixes: int = 3
+    relocalize_min_s: float = 2.0
     lost_after_s: float = 6.0
     max_sigma_m: float = 5.0
     inject_share: float = 0.1
     inject_max_sigma_m: float = 0.3
+    likelihood_floor_chi2: float = 16.0
     seed: int = 0
 
     def check(self) -> 'TrackerConfig':
         """Validate and return self."""
         for name in ('max_speed_mps', 'accel_sigma_mps2', 'turn_sigma_dps', 'min_fix_sigma_m',
                      'min_fix_sigma_yaw_deg', 'gate_chi2', 'lost_after_s', 'max_sigma_m',
-                     'inject_max_sigma_m'):
+                     'inject_max_sigma_m', 'likelihood_floor_chi2'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+        if not (isinstance(self.relocalize_min_s, (int, float)) and
+                math.isfinite(self.relocalize_min_s) and self.relocalize_min_s >= 0):
+            raise ValueError(f'relocalize_min_s must be a finite number >= 0, '
+                             f'got {self.relocalize_min_s!r}')
         if not 0.0 <= self.inject_share < 1.0:
             raise ValueError(f'inject_share must be in [0, 1), got {self.inject_share!r}')
         for name, least in (('particles', 10), ('confirm_fixes', 1), ('relocalize_fixes', 1)):
@@ -178,14 +202,16 @@ class Tracker:
         self.counts['fixes'] += 1
         if self.state != NONE and fix.stamp_s < self.stamp_s - CLOCK_RESET_S:
             self._drop()
+        walked_s, before = 0.0, self.xy.copy()
         if self.state != NONE:
+            walked_s = max(float(fix.stamp_s) - self.stamp_s, 0.0)
             self._predict_to(fix.stamp_s)
             self._drop_if_lost(fix.stamp_s)
         if self.state == NONE:
             return self._start(fix, TENTATIVE if cfg.confirm_fixes > 1 else TRACKING, 'start')
         d2 = self._gate_distance(fix)
         if d2 <= cfg.gate_chi2:
-            self._inject(fix)
+            self._inject(fix, before, walked_s)
             self._weigh(fix)
             self.pending = []
             self.last_accepted_s = fix.stamp_s
@@ -198,7 +224,8 @@ class Tracker:
         if self.state == TENTATIVE:   # the start was not confirmed: start again from here
             return self._start(fix, TENTATIVE, 'start', d2)
         self._add_pending(fix)
-        if len(self.pending) >= cfg.relocalize_fixes:
+        if len(self.pending) >= cfg.relocalize_fixes and \
+                self.pending[-1].stamp_s - self.pending[0].stamp_s >= cfg.relocalize_min_s:
             self.counts['relocalized'] += 1
             return self._start(fix, TRACKING, 'relocalized', d2)
         return self._estimate('outlier', d2)
@@ -307,22 +334,32 @@ class Tracker:
         dyaw = float(_wrap(np.array(fix.yaw - yaw)))
         return d2 + dyaw ** 2 / (var_yaw + fix_sigma_yaw ** 2)
 
-    def _inject(self, fix: Fix) -> None:
+    def _inject(self, fix: Fix, before: np.ndarray, walked_s: float) -> None:
         """
         Move ``inject_share`` of the particles to where a precise accepted fix says.
 
-        Only fixes within ``inject_max_sigma_m`` (after the floor) do it, wall permitting.
+        Only fixes within ``inject_max_sigma_m`` (after the floor) do it, and only
+        particles that could have walked there from where they were at the last fix
+        (``before``) in the ``walked_s`` seconds since (``max_speed_mps``, plus one
+        floored standard deviation), wall permitting.
 
-        A narrow cloud that a good fix finds a metre or two off (a lag after a turn, a
-        stop) would otherwise only creep towards it through its own tail. The moved
-        particles keep their velocity; a move that would cross a wall is not made, so a
-        fix beyond a wall still cannot pull the track through it.
+        A narrow cloud that a good fix finds a metre off (a lag after a turn, a stop)
+        would otherwise only creep towards it through its own tail. The moved particles
+        keep their velocity; a move that would cross a wall is not made, so a fix beyond
+        a wall still cannot pull the track through it, nor a look-alike place metres
+        away pull it there in one frame.
         """
-        k = int(self.config.inject_share * len(self.xy))
+        cfg = self.config
+        k = int(cfg.inject_share * len(self.xy))
         if k <= 0 or self._vague(fix):
             return   # a vague fix (the weighted average) cannot say where exactly
         cov, sigma_yaw = self._floored(fix)
-        idx = self.rng.choice(len(self.xy), k, replace=False)
+        reach = cfg.max_speed_mps * walked_s + cfg.min_fix_sigma_m
+        near = np.flatnonzero(np.linalg.norm(before - fix.xy, axis=1) <= reach)
+        k = min(k, len(near))
+        if k <= 0:
+            return
+        idx = self.rng.choice(near, k, replace=False)
         new = self.rng.multivariate_normal(fix.xy, cov, k)
         if self.walls is not None and len(self.walls):
             keep = ~self.walls.blocked(self.xy[idx], new)
@@ -341,7 +378,7 @@ class Tracker:
         d = self.xy - fix.xy
         m2 = np.einsum('ni,ij,nj->n', d, np.linalg.inv(cov), d)
         m2 += _wrap(self.yaw - fix.yaw) ** 2 / sigma_yaw ** 2
-        self.log_w = self.log_w - 0.5 * m2
+        self.log_w = self.log_w - 0.5 * np.minimum(m2, self.config.likelihood_floor_chi2)
         self.log_w -= self.log_w.max()
         w = self._weights()
         if 1.0 / float(w @ w) < 0.5 * len(w):
@@ -363,13 +400,17 @@ class Tracker:
         self.pending.append(fix)
 
     def _fixes_agree(self, a: Fix, b: Fix) -> bool:
-        """Tell whether ``b`` is where a walker seen at ``a`` could be (2-D position gate)."""
+        """
+        Tell whether ``b`` is where a walker seen at ``a`` could be.
+
+        Within ``max_speed_mps`` times the time between them plus three standard
+        deviations of the two (floored) fixes along their broadest axes.
+        """
         ca, _ = self._floored(a)
         cb, _ = self._floored(b)
         reach = self.config.max_speed_mps * max(b.stamp_s - a.stamp_s, 0.0)
-        nu = b.xy - a.xy
-        d2 = float(nu @ np.linalg.solve(ca + cb + np.eye(2) * reach ** 2, nu))
-        return d2 <= self.config.gate_chi2
+        spread = math.sqrt(float(np.linalg.eigvalsh(ca)[-1] + np.linalg.eigvalsh(cb)[-1]))
+        return float(np.linalg.norm(b.xy - a.xy)) <= reach + 3.0 * spread
 
     def _estimate(self, event: str, d2: Optional[float] = None) -> TrackedPose:
         mean, cov, yaw, var_yaw = self._moments()
