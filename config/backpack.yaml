@@ -1,8 +1,12 @@
 # Parameters of the unav_ros runtime on the backpack (Jetson AGX Xavier, USB camera,
 # bone-conduction headset). Start each node with
 #   ros2 run unav_ros <node> --ros-args --params-file <share>/unav_ros/config/backpack.yaml
-# Paths: edit map_dir (both nodes) to the building's map directory (`unav map build`).
-camera_node:
+# (add `-r __ns:=/backpack` before --params-file to start it in a namespace), or all five with
+#   ros2 launch unav_ros backpack.launch.py [namespace:=backpack] [map_dir:=...]
+# The keys /**/<node> match the node in any namespace.
+# Paths: edit map_dir (localizer, planner and voice nodes) to the building's map directory
+# (`unav map build`); the launch file sets it from its map_dir argument instead.
+/**/camera_node:
   ros__parameters:
     device: /dev/video0          # or a video file / image folder for bag-less tests
     width: 640
@@ -14,7 +18,7 @@ camera_node:
     reconnect_interval: 2.0
     loop: false
 
-localizer_node:
+/**/localizer_node:
   ros__parameters:
     map_dir: /home/unav/maps/building
     max_rate: 2.0                # localizations per second
@@ -50,7 +54,7 @@ localizer_node:
     focal_learn_fixes: 10        # learn the camera's focal length from 10 confident fixes
     focal_store: ''              # '' = $ROS_HOME/unav_ros/focal_lengths.json (per frame_id)
 
-planner_node:
+/**/planner_node:
   ros__parameters:
     map_dir: /home/unav/maps/building
     units: feet
@@ -66,7 +70,7 @@ planner_node:
     slight_over_rotation_deg: 25.0
     turn_spread_deg: 10.0
 
-speech_node:
+/**/speech_node:
   ros__parameters:
     engine: espeak-ng
     voice: en-us
@@ -75,7 +79,7 @@ speech_node:
     min_repeat_interval: 5.0
     max_queue: 8
 
-voice_node:
+/**/voice_node:
   ros__parameters:
     map_dir: /home/unav/maps/building
     audio_device: default        # the headset microphone's ALSA capture device

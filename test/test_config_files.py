@@ -37,10 +37,17 @@ def _kind(text: str) -> type:
 
 
 def test_backpack_yaml_names_only_declared_parameters_with_their_types():
-    params = yaml.safe_load((ROOT / 'config' / 'backpack.yaml').read_text())
+    sections = yaml.safe_load((ROOT / 'config' / 'backpack.yaml').read_text())
+    # keys /**/<node>: the node's parameters in any namespace (ros2 run -r __ns:=..., launch)
+    params = {}
+    for key, section in sections.items():
+        match = re.fullmatch(r'/\*\*/(\w+)', key)
+        assert match, f'{key!r} is not /**/<node>: a namespaced node would miss it'
+        params[match.group(1)] = section
     assert set(params) == {'camera_node', 'localizer_node', 'planner_node', 'speech_node',
                            'voice_node'}
     for node, section in params.items():
+        assert set(section) == {'ros__parameters'}, f'{node}: {sorted(section)}'
         declared = _declared(node)
         values = section['ros__parameters']
         unknown = sorted(set(values) - set(declared))
@@ -49,3 +56,14 @@ def test_backpack_yaml_names_only_declared_parameters_with_their_types():
             kind = _kind(declared[name])
             if kind is not object:
                 assert type(value) is kind, f'{node}.{name}: {value!r} is not {kind.__name__}'
+
+
+def test_unav_target_wants_one_service_per_node():
+    setup = (ROOT / 'setup.py').read_text()
+    nodes = set(re.findall(r"'(\w+) = unav_ros\.nodes\.\w+:main'", setup))
+    assert len(nodes) == 5
+    target = (ROOT / 'config' / 'unav.target').read_text()
+    wants = [unit for line in re.findall(r'^Wants=(.*)$', target, re.M) for unit in line.split()]
+    assert sorted(wants) == sorted(f'unav@{node}.service' for node in nodes)
+    service = (ROOT / 'config' / 'unav@.service').read_text()
+    assert 'ros2 run unav_ros %i --ros-args --params-file' in service

@@ -36,6 +36,17 @@ def test_model_answers_rarely_facing_a_wall_and_precisely_in_the_open():
     assert perfect.localize(3.7, 1.5, 10.0) == (3.7, 1.5, 10.0)
 
 
+def test_node_parameters_merge_the_sections_that_reach_the_node(tmp_path):
+    path = tmp_path / 'params.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    units: meters\n    a: 1\n'
+                    '/**/planner_node:\n  ros__parameters:\n    units: feet\n'
+                    '/**/speech_node:\n  ros__parameters:\n    voice: en-us\n')
+    assert node_parameters(path, 'planner_node') == {'units': 'feet', 'a': 1}
+    assert node_parameters(path, 'speech_node') == {'units': 'meters', 'a': 1,
+                                                    'voice': 'en-us'}
+    assert node_parameters(path, 'voice_node') == {'units': 'meters', 'a': 1}
+
+
 def test_model_trial_uses_the_shipped_parameters_and_arrives(small_site, small_map, tmp_path):
     params = node_parameters(default_params_file(), 'planner_node')
     assert params['units'] == 'feet' and params['arrival_radius_m'] > 0

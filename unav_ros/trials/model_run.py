@@ -33,10 +33,19 @@ NO_ANSWER = 'not enough matches'
 
 
 def node_parameters(params_file: Path, node: str) -> Dict[str, Any]:
-    """Return one node's ``ros__parameters`` of a ROS 2 params file (``{}`` if absent)."""
+    """
+    Return one node's ``ros__parameters`` of a ROS 2 params file (``{}`` if absent).
+
+    The sections that reach the node in the root namespace, merged in file order as
+    rclpy merges them: ``/**``, ``/**/<node>``, ``<node>`` and ``/<node>``.
+    """
     import yaml
     data = yaml.safe_load(Path(params_file).read_text()) or {}
-    return dict((data.get(node) or {}).get('ros__parameters') or {})
+    out: Dict[str, Any] = {}
+    for key, section in data.items():
+        if key in ('/**', f'/**/{node}', node, f'/{node}'):
+            out.update((section or {}).get('ros__parameters') or {})
+    return out
 
 
 def _config(cls, params: Dict[str, Any]):
