@@ -20,6 +20,9 @@
   <depend>builtin_interfaces</depend>
   <depend>rcl_interfaces</depend>
   <depend>rosgraph_msgs</depend>
+  <!-- nav_msgs, visualization_msgs: planner_node's unav/map, unav/path, unav/map_markers -->
+  <depend>nav_msgs</depend>
+  <depend>visualization_msgs</depend>
 
   <exec_depend>ament_index_python</exec_depend>
   <!-- launch and launch_ros: config/backpack.launch.py -->

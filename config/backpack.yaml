@@ -69,6 +69,7 @@
     over_rotation_deg: 17.0
     slight_over_rotation_deg: 25.0
     turn_spread_deg: 10.0
+    map_resolution_m: 0.05       # cell size of the walls grid on unav/map (RViz), metres
 
 /**/speech_node:
   ros__parameters:

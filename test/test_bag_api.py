@@ -1,11 +1,15 @@
 """The bag API without a ROS graph: QoS choices, topic arguments, stamp matching, errors."""
 
+import argparse
+
 import pytest
 from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import QosDurability, QosReliability
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
-from unav_ros.bag import (bag_info, BagError, BagTypeError, BagWriter, ground_truth_at,
-                          GroundTruthPose, read_bag, write_bag)
+from unav_ros.bag import (bag_info, BagError, BagPlayer, BagTypeError, BagWriter,
+                          ground_truth_at, GroundTruthPose, read_bag, write_bag)
+from unav_ros.bag.cli import add_arguments
 from unav_ros.bag.qos import play_qos, record_qos, to_bag_qos
 from unav_ros.bag.record import parse_topic_arg
 from unav_ros.cli import main
@@ -87,6 +91,37 @@ def test_info_command(tmp_path, capsys):
                                ('unav/status', 6 * 10**9, String(data='b'))])
     assert main(['bag', 'info', str(tmp_path / 'b')]) == 0
     out = capsys.readouterr().out
-    assert '2 messages, 1.000 s' in out
+    assert '2 messages, 1.000 s' in out and '(mcap)' in out
     assert 'unav/status: std_msgs/msg/String x2 [reliable/volatile] RIHS01_' in out
     assert main(['bag', 'info', str(tmp_path / 'nothing')]) == 2
+
+
+def test_play_clock_arguments_follow_ros2_bag_play(capsys):
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    assert parser.parse_args(['play', 'b']).clock == 0  # no /clock unless asked
+    assert parser.parse_args(['play', 'b', '--clock']).clock == 40.0  # ros2 bag play's default
+    args = parser.parse_args(['play', 'b', '--clock', '100', '--clock-topics', 'image_raw'])
+    assert (args.clock, args.clock_topics, args.clock_topics_all) == (100.0, ['image_raw'], False)
+    assert parser.parse_args(['play', 'b', '--clock-topics-all']).clock_topics_all
+    for bad in ('0', '-5', 'fast'):
+        with pytest.raises(SystemExit):
+            parser.parse_args(['play', 'b', '--clock', bad])
+    assert 'must be positive' in capsys.readouterr().err
+    assert parser.parse_args(['record', '--out', 'o', '--topics', 'x']).storage == 'mcap'
+    assert parser.parse_args(['record', '--out', 'o', '--topics', 'x', '--storage',
+                              'sqlite3']).storage == 'sqlite3'
+
+
+def test_player_refuses_a_clock_it_cannot_publish(tmp_path):
+    write_bag(tmp_path / 'b', [('unav/status', 5 * 10**9, String(data='a'))])
+    node = object()  # refused before any publisher is made
+    with pytest.raises(BagError, match='clock topic image_raw is not played'):
+        BagPlayer(node, tmp_path / 'b', clock_hz=40, clock_topics=['image_raw'])
+    with pytest.raises(BagError, match='/clock frequency must be positive'):
+        BagPlayer(node, tmp_path / 'b', clock_hz=-1)
+    # a bag that recorded /clock plays it as recorded, not a second /clock beside it
+    write_bag(tmp_path / 'c', [('clock', 5 * 10**9, Clock()),
+                               ('unav/status', 5 * 10**9, String(data='a'))])
+    with pytest.raises(BagError, match='has a /clock topic of its own'):
+        BagPlayer(node, tmp_path / 'c', clock_hz=40)

@@ -21,7 +21,7 @@ import pytest
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, ReliabilityPolicy)
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
-from unav_ros.bag import read_bag_raw, write_bag
+from unav_ros.bag import bag_info, read_bag, read_bag_raw, write_bag
 from unav_ros.bag.frames import ns_to_stamp
 from unav_ros.nodes.image_msgs import bgr8_to_msg
 import yaml
@@ -159,3 +159,21 @@ def test_raw_bytes_read_back_identical(tmp_path, storage):
     for topic in TOPICS_RAW:
         assert [(m.stamp_ns, m.data) for m in back if m.topic == topic] == \
             [(stamp, data) for t, stamp, data in payloads if t == topic]
+
+
+@pytest.mark.parametrize('storage', [None, 'sqlite3', 'mcap'])
+def test_each_storage_is_written_and_read_back(tmp_path, storage):
+    # MCAP by default (Jazzy's); sqlite3 on request; the reader takes it from metadata.yaml
+    path = tmp_path / 'bag'
+    options = {} if storage is None else {'storage': storage}
+    write_bag(path, _messages(), **options)
+    expected = storage or 'mcap'
+    info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['storage_identifier'] == expected
+    suffix = {'mcap': '.mcap', 'sqlite3': '.db3'}[expected]
+    assert [Path(p).suffix for p in info['relative_file_paths']] == [suffix]
+    assert bag_info(path).storage == expected
+    assert bag_info(path / info['relative_file_paths'][0]).storage == expected  # a bare file
+    back = list(read_bag(path))
+    assert [(m.topic, m.stamp_ns, m.msg) for m in back] == sorted(
+        _messages(), key=lambda m: (m[1], list(TYPES).index(m[0])))

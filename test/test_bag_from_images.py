@@ -6,7 +6,7 @@ import json
 import cv2
 import numpy as np
 import pytest
-from unav_ros.bag import iter_frames, read_bag, read_ground_truth
+from unav_ros.bag import bag_info, iter_frames, read_bag, read_ground_truth
 from unav_ros.cli import main
 from unav_ros.geometry import heading_difference_deg
 
@@ -96,6 +96,7 @@ def test_site_height_from_the_floorplan_image(walk, tmp_path):
     site.write_text(json.dumps({'meters_per_pixel': 0.1}))
     cv2.imwrite(str(tmp_path / 'floorplan.png'), np.full((300, 500), 255, np.uint8))
     assert _make(images, tmp_path / 'b', '--site', str(site)) == 0
+    assert bag_info(tmp_path / 'b').storage == 'mcap'  # the default storage, as Jazzy's
     # row f0: y = (300 - 50) px * 0.1 m/px
     assert read_ground_truth(tmp_path / 'b')[0].y_m == pytest.approx(25.0)
 

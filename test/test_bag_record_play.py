@@ -16,10 +16,11 @@ from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 from unav_ros.bag import bag_info, play_bag, read_bag_raw, write_bag
-from unav_ros.bag.frames import ns_to_stamp
+from unav_ros.bag.frames import ns_to_stamp, stamp_to_ns
 from unav_ros.node_runner import ros_env
 from unav_ros.nodes.image_msgs import bgr8_to_msg
 import yaml
@@ -81,7 +82,7 @@ def _type_hash_of_live_publisher(ros_client, msg_class, topic):
         ros_client.node.destroy_publisher(publisher)
 
 
-@pytest.mark.parametrize('storage', ['mcap'])
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_recording_is_byte_identical(walk_bag, tmp_path, ros_domain, ros_client, storage):
     out, log = tmp_path / 'recorded', tmp_path / 'record.log'
     recorder = _start_recorder(out, ros_domain, log, '--storage', storage, '--topics', 'image_raw',
@@ -138,6 +139,7 @@ def test_recording_stops_after_duration(tmp_path, ros_domain):
     assert time.monotonic() - began < 15
     info = bag_info(out)  # a complete bag with the topic declared and no messages
     assert info.message_count == 0 and info.topics['image_raw'].msgtype == 'sensor_msgs/msg/Image'
+    assert info.storage == 'mcap'  # the default, as Jazzy's ros2 bag record
     assert 'no messages on image_raw' in log.read_text()
 
 
@@ -168,6 +170,45 @@ def test_play_keeps_timing_at_rate(walk_bag, ros_client):
     assert len(image_stamps) >= 10 and image_stamps == sorted(image_stamps), image_stamps
     assert [m.data for _, m in arrivals['unav/status']] == \
         ['{"frame": 0}', '{"frame": 4}', '{"frame": 8}']
+
+
+def test_play_publishes_the_bag_time_on_clock(walk_bag, ros_client):
+    clock, poses = [], []
+    ros_client.node.create_subscription(
+        Clock, '/clock', lambda m: clock.append((time.monotonic(), stamp_to_ns(m.clock))),
+        QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT))
+    ros_client.node.create_subscription(
+        PoseStamped, 'unav/ground_truth',
+        lambda m: poses.append((time.monotonic(), stamp_to_ns(m.header.stamp))),
+        QoSProfile(depth=50))
+    stats = play_bag(walk_bag, node=ros_client.node, rate=0.5, wait_for_subscribers_s=10,
+                     wait_topics=['unav/ground_truth', 'clock'], linger_s=0.3,
+                     clock_hz=100, clock_topics=['unav/ground_truth'])
+    assert ros_client.wait_for(lambda: len(poses) == 12, 5)
+    values = [v for _, v in clock]
+    # about 100 Hz for the 1.1 s of the walk at half speed, and one before each pose
+    assert 80 <= stats.clock_published <= 200, stats
+    assert len(values) >= 0.8 * stats.clock_published
+    assert all(b >= a for a, b in zip(values, values[1:])), 'the /clock went back'
+    # the bag's time: from its first message to its last, advancing at half the wall rate
+    last_ns = START_NS + 11 * 50_000_000
+    assert values[0] == START_NS, values[:3]
+    assert values[-1] <= last_ns, values[-3:]
+    for stamp in range(START_NS, last_ns + 1, 50_000_000):  # --clock-topics: the pose's time
+        assert any(stamp <= v <= stamp + 10_000_000 for v in values), stamp  # (or a tick's)
+    (t0, v0), (t1, v1) = clock[len(clock) // 4], clock[3 * len(clock) // 4]
+    assert (v1 - v0) / 1e9 / (t1 - t0) == pytest.approx(0.5, abs=0.15)
+    # each pose's time was on the clock before the pose arrived
+    for arrived, stamp in poses:
+        assert max(v for t, v in clock if t <= arrived) >= stamp - 1_000_000
+
+
+def test_play_without_clock_publishes_none(walk_bag, ros_client):
+    clock = ros_client.collect(Clock, '/clock', QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    stats = play_bag(walk_bag, node=ros_client.node, rate=4, linger_s=0.3)
+    assert stats.clock_published == 0 and stats.published == 27
+    assert not ros_client.node.get_publishers_info_by_topic('/clock') and clock == []
 
 
 def test_play_command_loops_until_ctrl_c(walk_bag, tmp_path, ros_domain, ros_client):

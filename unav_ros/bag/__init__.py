@@ -6,8 +6,11 @@ Recording and replay in rosbag2 (ROS 2 Jazzy) format, without the ROS 2 CLI.
 * :func:`iter_frames` / :func:`read_ground_truth` (:mod:`unav_ros.bag.frames`):
   a bag's camera frames and ground-truth poses for in-process evaluation.
 * :func:`images_to_bag` (:mod:`unav_ros.bag.from_images`): image folder + CSV -> bag.
-* :func:`play_bag` / :class:`BagPlayer` (:mod:`unav_ros.bag.play`) and
-  :func:`record_bag` / :class:`BagRecorder` (:mod:`unav_ros.bag.record`): rclpy.
+* :func:`play_bag` / :class:`BagPlayer` (:mod:`unav_ros.bag.play`, optionally
+  publishing the bag's time on ``/clock``) and :func:`record_bag` /
+  :class:`BagRecorder` (:mod:`unav_ros.bag.record`): rclpy.
+
+New bags are MCAP (Jazzy's default storage) unless ``storage='sqlite3'``.
 """
 
 from unav_ros.bag.bagfile import (bag_info, BagError, BagMessage, BagWriter, RawBagMessage,

@@ -1,10 +1,11 @@
 """
 Read and write rosbag2 bags in ROS 2 Jazzy's format, through ``rosbags``.
 
-Bags are metadata version 9 (Jazzy), serialization ``cdr``, sqlite3 or MCAP
-storage, with Jazzy message definitions and RIHS01 type hashes. Messages are
-stored as the CDR bytes rclpy sends and receives; :func:`read_bag` gives them
-back as rclpy messages, :func:`read_bag_raw` as those bytes.
+Bags are metadata version 9 (Jazzy), serialization ``cdr``, MCAP storage (Jazzy's
+default, :data:`DEFAULT_STORAGE`) or sqlite3, with Jazzy message definitions and
+RIHS01 type hashes; readers take the storage from the bag's ``metadata.yaml``.
+Messages are stored as the CDR bytes rclpy sends and receives; :func:`read_bag`
+gives them back as rclpy messages, :func:`read_bag_raw` as those bytes.
 
 A bag being written lives in a hidden temporary folder next to its path and
 is moved into place when it is closed, so a bag at ``path`` is always complete.
@@ -33,6 +34,7 @@ LOG = logging.getLogger(__name__)
 PathLike = Union[str, os.PathLike]
 METADATA_VERSION = 9  # rosbag2 metadata version of ROS 2 Jazzy
 STORAGES = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
+DEFAULT_STORAGE = 'mcap'  # as ros2 bag record's since Iron
 
 
 class BagError(RuntimeError):
@@ -71,6 +73,7 @@ class BagInfo:
     """Summary of a bag (``unav bag info``)."""
 
     path: Path
+    storage: str  # storage_identifier of metadata.yaml: 'mcap' or 'sqlite3'
     start_ns: int
     duration_ns: int  # last message's bag time minus the first's, as in metadata.yaml
     message_count: int
@@ -87,7 +90,7 @@ class BagWriter:
     ``with`` block by an exception discards the bag.
     """
 
-    def __init__(self, path: PathLike, storage: str = 'sqlite3',
+    def __init__(self, path: PathLike, storage: str = DEFAULT_STORAGE,
                  custom_data: Optional[Mapping[str, str]] = None) -> None:
         self.path = Path(path)
         if storage not in STORAGES:
@@ -186,7 +189,8 @@ class BagWriter:
             self.abort()
 
 
-def write_bag(path: PathLike, messages: Iterable[Sequence[Any]], storage: str = 'sqlite3',
+def write_bag(path: PathLike, messages: Iterable[Sequence[Any]],
+              storage: str = DEFAULT_STORAGE,
               topic_types: Optional[Mapping[str, str]] = None,
               custom_data: Optional[Mapping[str, str]] = None) -> Path:
     """
@@ -207,6 +211,16 @@ def write_bag(path: PathLike, messages: Iterable[Sequence[Any]], storage: str = 
             else:
                 writer.write(topic, stamp_ns, msg)
     return Path(path)
+
+
+def _storage_of(path: PathLike) -> str:
+    """Return the storage of an open-able bag: its metadata's, or a storage file's suffix."""
+    import yaml
+    path = Path(path)
+    if path.is_dir():
+        with open(path / 'metadata.yaml') as f:
+            return yaml.safe_load(f)['rosbag2_bagfile_information']['storage_identifier']
+    return {'.mcap': 'mcap', '.db3': 'sqlite3'}.get(path.suffix, path.suffix)
 
 
 def _open_reader(path: PathLike) -> Reader:
@@ -274,7 +288,7 @@ def bag_info(path: PathLike) -> BagInfo:
         empty = reader.message_count == 0
         start_ns = 0 if empty else reader.start_time
         duration_ns = 0 if empty else reader.end_time - 1 - start_ns  # rosbags' end: last + 1
-        return BagInfo(Path(path), start_ns, duration_ns, reader.message_count,
-                       reader.ros_distro, topics)
+        return BagInfo(Path(path), _storage_of(path), start_ns, duration_ns,
+                       reader.message_count, reader.ros_distro, topics)
     finally:
         reader.close()

@@ -1,4 +1,11 @@
-"""``unav bag``: record, play, inspect and make rosbag2 bags (ROS 2 Jazzy format)."""
+"""
+``unav bag``: record, play, inspect and make rosbag2 bags (ROS 2 Jazzy format).
+
+New bags are MCAP (Jazzy's default storage, as ``ros2 bag record`` writes), or
+sqlite3 with ``--storage sqlite3``; both are read, the storage taken from the
+bag's ``metadata.yaml``. ``unav bag play --clock [HZ]`` publishes the bag's time
+on ``/clock`` for nodes started with ``use_sim_time:=true``.
+"""
 
 import argparse
 from contextlib import contextmanager
@@ -9,9 +16,10 @@ import signal
 import threading
 from typing import Iterator
 
-from unav_ros.bag.bagfile import bag_info, BagError, STORAGES
+from unav_ros.bag.bagfile import bag_info, BagError, DEFAULT_STORAGE, STORAGES
 from unav_ros.bag.from_images import floorplan_frame_from_site, images_to_bag, InputError
 from unav_ros.bag.msgtypes import BagTypeError, GROUND_TRUTH_TOPIC, IMAGE_TOPIC
+from unav_ros.bag.play import DEFAULT_CLOCK_HZ
 from unav_ros.bag.record import parse_topic_arg
 from unav_ros.geometry import FloorPlanFrame
 
@@ -27,7 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rec.add_argument('--topics', nargs='+', required=True, metavar='TOPIC[:TYPE]',
                      type=parse_topic_arg,
                      help='topics to record, optionally with their type (pkg/msg/Name)')
-    rec.add_argument('--storage', choices=sorted(STORAGES), default='sqlite3')
+    rec.add_argument('--storage', choices=sorted(STORAGES), default=DEFAULT_STORAGE,
+                     help=f'storage of the new bag (default {DEFAULT_STORAGE}, as Jazzy)')
     rec.add_argument('--duration', type=float, metavar='S',
                      help='stop after S seconds (default: at Ctrl-C)')
 
@@ -39,7 +48,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     play.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
                       help='first wait up to S seconds for subscribers')
     play.add_argument('--wait-topics', nargs='+', metavar='TOPIC',
-                      help='topics that need a subscriber (default: image topics, else all)')
+                      help='topics that need a subscriber (default: image topics, else all; '
+                           'clock: /clock, with --clock)')
+    play.add_argument('--clock', type=_positive_float, nargs='?', const=DEFAULT_CLOCK_HZ,
+                      default=0.0, metavar='HZ',
+                      help="publish the bag's time on /clock HZ times a second (default "
+                           f'{DEFAULT_CLOCK_HZ:g}, as ros2 bag play --clock), for nodes with '
+                           'use_sim_time:=true; put it after the bag, or give HZ')
+    play.add_argument('--clock-topics', nargs='+', metavar='TOPIC', default=[],
+                      help="also publish /clock with a message's time right before each "
+                           'message of these topics')
+    play.add_argument('--clock-topics-all', action='store_true',
+                      help="publish /clock with a message's time right before every message")
 
     make = sub.add_parser('from-images',
                           help='make a bag from an image folder and a ground-truth CSV')
@@ -53,11 +73,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                       help='site.json giving meters_per_pixel and the floor-plan height')
     make.add_argument('--meters-per-pixel', type=float, metavar='S')
     make.add_argument('--floorplan-height', type=int, metavar='H', help='floor-plan height, px')
-    make.add_argument('--storage', choices=sorted(STORAGES), default='sqlite3')
+    make.add_argument('--storage', choices=sorted(STORAGES), default=DEFAULT_STORAGE,
+                      help=f'storage of the new bag (default {DEFAULT_STORAGE}, as Jazzy)')
     make.add_argument('--frame-id', default='camera', help='frame_id of the images')
 
     info = sub.add_parser('info', help='summarise a bag')
     info.add_argument('bag', type=Path)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f'must be positive, got {text}')
+    return value
 
 
 def _floorplan(args: argparse.Namespace) -> FloorPlanFrame:
@@ -116,9 +147,12 @@ def _play(args: argparse.Namespace) -> int:
     with _stop_on_signals() as stop:
         stats = play_bag(args.bag, rate=args.rate, loop=args.loop, topics=args.topics,
                          wait_for_subscribers_s=args.wait_for_subscribers,
-                         wait_topics=args.wait_topics, stop=stop)
+                         wait_topics=args.wait_topics, stop=stop, clock_hz=args.clock,
+                         clock_topics=args.clock_topics,
+                         clock_topics_all=args.clock_topics_all)
+    clock = f', {stats.clock_published} on /clock' if stats.clock_published else ''
     print(f'published {stats.published} messages in {stats.wall_s:.2f} s '
-          f'({stats.passes} pass(es), at most {stats.max_late_s * 1e3:.1f} ms late)')
+          f'({stats.passes} pass(es), at most {stats.max_late_s * 1e3:.1f} ms late{clock})')
     return 0
 
 
@@ -133,7 +167,7 @@ def _from_images(args: argparse.Namespace) -> int:
 def _info(args: argparse.Namespace) -> int:
     info = bag_info(args.bag)
     print(f'{info.path}: {info.message_count} messages, {info.duration_ns / 1e9:.3f} s from '
-          f'{info.start_ns / 1e9:.9f}')
+          f'{info.start_ns / 1e9:.9f} ({info.storage})')
     for topic, t in info.topics.items():
         qos = ', '.join(f'{q.reliability.name.lower()}/{q.durability.name.lower()}'
                         for q in t.offered_qos)

@@ -22,7 +22,7 @@ from typing import List, Optional, Union
 
 import cv2
 
-from unav_ros.bag.bagfile import BagWriter
+from unav_ros.bag.bagfile import BagWriter, DEFAULT_STORAGE
 from unav_ros.bag.frames import ground_truth_msg, GroundTruthPose, NS_PER_S, ns_to_stamp
 from unav_ros.bag.msgtypes import GROUND_TRUTH_TOPIC, IMAGE, IMAGE_TOPIC, POSE_STAMPED
 from unav_ros.geometry import FloorPlanFrame, heading_to_yaw
@@ -174,7 +174,7 @@ def row_pose(row: GroundTruthRow, stamp_ns: int, plan: FloorPlanFrame) -> Ground
 
 def images_to_bag(images_dir: PathLike, ground_truth_csv: PathLike, out: PathLike,
                   plan: FloorPlanFrame, rate_hz: Optional[float] = None,
-                  storage: str = 'sqlite3', camera_frame_id: str = 'camera',
+                  storage: str = DEFAULT_STORAGE, camera_frame_id: str = 'camera',
                   image_topic: str = IMAGE_TOPIC,
                   ground_truth_topic: str = GROUND_TRUTH_TOPIC) -> int:
     """

@@ -6,6 +6,18 @@ to the bag's first message, divided by ``rate``. Image topics use sensor-data
 QoS; other topics the reliability and durability they were recorded with.
 :meth:`BagPlayer.wait_for_subscribers` waits until the topics have
 subscribers, so a test or demo does not lose the first frames to discovery.
+
+With ``clock_hz`` (``unav bag play --clock [HZ]``, as ``ros2 bag play --clock``:
+40 Hz when no value is given) the player is a ROS time source: it publishes
+the bag's time as it plays on ``/clock`` (rosgraph_msgs/Clock, best effort,
+keep last 1, as rclcpp's ``ClockQoS``), so nodes started with
+``use_sim_time:=true`` run on the bag's time. ``clock_topics`` /
+``clock_topics_all`` (``--clock-topics`` / ``--clock-topics-all``) also publish
+it right before each message of those topics. The clock starts at the first
+message's time, published :data:`CLOCK_LEAD_S` before that message goes out
+(the nodes have the bag's time when it arrives), never goes back within a pass,
+stops at the bag's last message and starts again from the bag's beginning on each
+pass of ``loop`` (a jump back in time for the nodes).
 """
 
 from dataclasses import dataclass
@@ -16,6 +28,7 @@ import time
 from typing import Any, Dict, Iterable, List, Optional, Union
 
 from unav_ros.bag.bagfile import bag_info, BagError, read_bag_raw
+from unav_ros.bag.frames import ns_to_stamp
 from unav_ros.bag.msgtypes import is_image_type, message_class, normalize_topic
 from unav_ros.bag.qos import play_qos
 
@@ -24,25 +37,98 @@ PathLike = Union[str, Path]
 # A subscriber matches a new publisher a moment after the publisher has matched it, and
 # DDS drops samples from writers a reader has not matched yet: wait this long more.
 SETTLE_S = 0.3
+CLOCK_TOPIC = 'clock'  # /clock, where rclpy and rclcpp nodes with use_sim_time listen
+DEFAULT_CLOCK_HZ = 40.0  # ros2 bag play --clock without a value
+# With a clock, the first message goes out this long (wall time) after the clock showed
+# its time, so that a node's time is the bag's when it arrives (rather than 0).
+CLOCK_LEAD_S = 0.1
 
 
 @dataclass
 class PlayStats:
-    """What a playback did: messages published, passes over the bag, lateness."""
+    """What a playback did: messages published, passes over the bag, lateness, /clock."""
 
     published: int = 0
     passes: int = 0
     wall_s: float = 0.0
     max_late_s: float = 0.0
+    clock_published: int = 0
+
+
+def clock_qos() -> Any:
+    """Return the QoS of ``/clock``: rclcpp's ``ClockQoS`` (best effort, keep last 1)."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+class PlaybackClock:
+    """The bag's time during a pass, published on ``/clock`` by ``node``."""
+
+    def __init__(self, node: Any, rate: float) -> None:
+        from rosgraph_msgs.msg import Clock
+        self._clock_cls = Clock
+        self.publisher = node.create_publisher(Clock, CLOCK_TOPIC, clock_qos())
+        self.rate = rate
+        self.published = 0
+        self._lock = threading.Lock()
+        self._origin: Optional[tuple] = None  # (monotonic s, bag ns) at the same moment
+        self._end_ns = 0
+        self._last_ns: Optional[int] = None
+
+    @property
+    def running(self) -> bool:
+        """Tell whether a pass is playing (the clock has a time)."""
+        return self._origin is not None
+
+    def start(self, origin_s: float, origin_ns: int, first_ns: int, end_ns: int) -> None:
+        """
+        Begin a pass: bag time ``origin_ns`` is monotonic ``origin_s``; show ``first_ns``.
+
+        The clock runs no further than ``end_ns``, the bag's last message.
+        """
+        with self._lock:
+            self._origin, self._last_ns = (origin_s, int(origin_ns)), None
+            self._end_ns = int(end_ns)
+        self.publish(first_ns)
+
+    def stop(self) -> None:
+        """End the pass: nothing is published until the next :meth:`start`."""
+        with self._lock:
+            self._origin = None
+
+    def now_ns(self) -> Optional[int]:
+        """Return the bag time now, at most the bag's end (None between passes)."""
+        origin = self._origin
+        if origin is None:
+            return None
+        return min(origin[1] + round((time.monotonic() - origin[0]) * self.rate * 1e9),
+                   self._end_ns)
+
+    def publish(self, stamp_ns: Optional[int] = None) -> None:
+        """Publish ``stamp_ns`` (default: the bag time now), never less than the last one."""
+        with self._lock:
+            if self._origin is None:
+                return
+            if stamp_ns is None:
+                stamp_ns = self.now_ns()
+            if self._last_ns is not None and stamp_ns < self._last_ns:
+                stamp_ns = self._last_ns
+            self._last_ns = stamp_ns
+            self.publisher.publish(self._clock_cls(clock=ns_to_stamp(stamp_ns)))
+            self.published += 1
 
 
 class BagPlayer:
     """Publishers for a bag's topics on ``node``; :meth:`play` publishes the messages."""
 
     def __init__(self, node: Any, bag: PathLike, topics: Optional[Iterable[str]] = None,
-                 rate: float = 1.0, loop: bool = False) -> None:
+                 rate: float = 1.0, loop: bool = False, clock_hz: float = 0.0,
+                 clock_topics: Optional[Iterable[str]] = None,
+                 clock_topics_all: bool = False) -> None:
         if not rate > 0:
             raise BagError(f'{bag}: playback rate must be positive, got {rate}')
+        if clock_hz < 0:
+            raise BagError(f'{bag}: the /clock frequency must be positive, got {clock_hz}')
         self.bag, self.rate, self.loop = Path(bag), float(rate), loop
         self.info = bag_info(bag)
         wanted = None if topics is None else [normalize_topic(t) for t in topics]
@@ -51,17 +137,35 @@ class BagPlayer:
             raise BagError(f'{bag}: no topic {", ".join(unknown)} in the bag '
                            f'(it has {", ".join(self.info.topics) or "none"})')
         self.topics = [t for t in self.info.topics if wanted is None or t in wanted]
+        self.clock_hz = float(clock_hz)
+        clock_topics = [normalize_topic(t) for t in clock_topics or []]
+        not_played = [t for t in clock_topics if t not in self.topics]
+        if not_played:
+            raise BagError(f'{bag}: clock topic {", ".join(not_played)} is not played '
+                           f'(playing {", ".join(self.topics)})')
+        self.clock_topics = set(self.topics if clock_topics_all else clock_topics)
+        if CLOCK_TOPIC in self.topics and (self.clock_hz > 0 or self.clock_topics):
+            raise BagError(f'{bag}: the bag has a /clock topic of its own; play it without '
+                           '--clock, or leave /clock out with --topics')
         self.publishers: Dict[str, Any] = {}
         for topic in self.topics:
             summary = self.info.topics[topic]
             self.publishers[topic] = node.create_publisher(
                 message_class(summary.msgtype), topic, play_qos(summary.msgtype,
                                                                 summary.offered_qos))
+        self.clock: Optional[PlaybackClock] = None
+        if self.clock_hz > 0 or self.clock_topics:
+            self.clock = PlaybackClock(node, self.rate)
 
     def default_wait_topics(self) -> List[str]:
         """Topics to wait for by default: the image topics, or all when the bag has none."""
         images = [t for t in self.topics if is_image_type(self.info.topics[t].msgtype)]
         return images or list(self.topics)
+
+    def _publisher(self, topic: str) -> Optional[Any]:
+        if topic == CLOCK_TOPIC and self.clock is not None:
+            return self.clock.publisher
+        return self.publishers.get(topic)
 
     def wait_for_subscribers(self, timeout_s: float, topics: Optional[Iterable[str]] = None,
                              settle_s: float = SETTLE_S) -> List[str]:
@@ -69,19 +173,21 @@ class BagPlayer:
         Wait until each of ``topics`` (default :meth:`default_wait_topics`) has a subscriber.
 
         Then wait ``settle_s`` more, for the subscribers to match the publishers too.
+        ``clock`` may be among ``topics`` when the player publishes ``/clock``.
 
         :returns: the topics that still have none after ``timeout_s`` (logged as a warning).
         :raises BagError: a topic that is not played.
         """
         topics = [normalize_topic(t) for t in topics] if topics is not None \
             else self.default_wait_topics()
-        unknown = [t for t in topics if t not in self.publishers]
+        unknown = [t for t in topics if self._publisher(t) is None]
         if unknown:
             raise BagError(f'{self.bag}: cannot wait for subscribers on {", ".join(unknown)}: '
-                           f'not played (playing {", ".join(self.topics)})')
+                           f'not played (playing {", ".join(self.topics)}'
+                           f'{" and clock" if self.clock is not None else ""})')
         deadline = time.monotonic() + timeout_s
         while True:
-            waiting = [t for t in topics if self.publishers[t].get_subscription_count() == 0]
+            waiting = [t for t in topics if self._publisher(t).get_subscription_count() == 0]
             if not waiting or time.monotonic() >= deadline:
                 break
             time.sleep(0.02)
@@ -97,35 +203,65 @@ class BagPlayer:
         stop = stop or threading.Event()
         stats = PlayStats()
         began = time.monotonic()
-        while not stop.is_set():
-            self._play_once(stop, stats)
-            stats.passes += 1
-            if not self.loop or stats.published == 0:
-                break
+        done = threading.Event()
+        ticker = None
+        if self.clock is not None and self.clock_hz > 0:
+            ticker = threading.Thread(target=self._tick, args=(done, stop), daemon=True,
+                                      name='unav_bag_clock')
+            ticker.start()
+        try:
+            while not stop.is_set():
+                self._play_once(stop, stats)
+                stats.passes += 1
+                if not self.loop or stats.published == 0:
+                    break
+        finally:
+            done.set()
+            if ticker is not None:
+                ticker.join()
         stats.wall_s = time.monotonic() - began
+        stats.clock_published = self.clock.published if self.clock is not None else 0
         return stats
+
+    def _tick(self, done: threading.Event, stop: threading.Event) -> None:
+        """Publish the clock ``clock_hz`` times a second while a pass plays."""
+        period = 1.0 / self.clock_hz
+        while not done.wait(period) and not stop.is_set():
+            self.clock.publish()
 
     def _play_once(self, stop: threading.Event, stats: PlayStats) -> None:
         t0 = None
-        for message in read_bag_raw(self.bag, self.topics):
-            offset_s = (message.stamp_ns - self.info.start_ns) / 1e9 / self.rate
-            if t0 is None:  # the clock starts at the first message, once the bag is open
-                t0 = time.monotonic() - offset_s
-            due = t0 + offset_s
-            delay = due - time.monotonic()
-            if delay > 0 and stop.wait(delay):
-                return
-            if stop.is_set():
-                return
-            stats.max_late_s = max(stats.max_late_s, time.monotonic() - due)
-            self.publishers[message.topic].publish(message.data)
-            stats.published += 1
+        try:
+            for message in read_bag_raw(self.bag, self.topics):
+                offset_s = (message.stamp_ns - self.info.start_ns) / 1e9 / self.rate
+                if t0 is None:  # the clock starts at the first message, once the bag is open
+                    lead = CLOCK_LEAD_S if self.clock is not None else 0.0
+                    t0 = time.monotonic() + lead - offset_s
+                    if self.clock is not None:
+                        self.clock.start(t0, self.info.start_ns, message.stamp_ns,
+                                         self.info.start_ns + self.info.duration_ns)
+                due = t0 + offset_s
+                delay = due - time.monotonic()
+                if delay > 0 and stop.wait(delay):
+                    return
+                if stop.is_set():
+                    return
+                stats.max_late_s = max(stats.max_late_s, time.monotonic() - due)
+                if message.topic in self.clock_topics:
+                    self.clock.publish(message.stamp_ns)
+                self.publishers[message.topic].publish(message.data)
+                stats.published += 1
+        finally:
+            if self.clock is not None:
+                self.clock.stop()
 
 
 def play_bag(bag: PathLike, *, node: Any = None, rate: float = 1.0, loop: bool = False,
              topics: Optional[Iterable[str]] = None, wait_for_subscribers_s: float = 0.0,
              wait_topics: Optional[Iterable[str]] = None, domain_id: Optional[int] = None,
-             stop: Optional[threading.Event] = None, linger_s: float = 0.5) -> PlayStats:
+             stop: Optional[threading.Event] = None, linger_s: float = 0.5,
+             clock_hz: float = 0.0, clock_topics: Optional[Iterable[str]] = None,
+             clock_topics_all: bool = False) -> PlayStats:
     """
     Play ``bag`` through rclpy with its original timing (scaled by ``rate``).
 
@@ -136,10 +272,17 @@ def play_bag(bag: PathLike, *, node: Any = None, rate: float = 1.0, loop: bool =
     :param stop: set it to end the playback early (e.g. from another thread).
     :param linger_s: keep the publishers this long after the last message, so
         reliable messages still in flight are delivered.
+    :param clock_hz: publish the bag's time on ``/clock`` this many times a second
+        (0: no ``/clock``), for nodes with ``use_sim_time``.
+    :param clock_topics: also publish ``/clock`` right before each message of these
+        topics (``clock_topics_all``: of every topic).
     """
+    options = {'rate': rate, 'loop': loop, 'topics': topics, 'wait_s': wait_for_subscribers_s,
+               'wait_topics': wait_topics, 'stop': stop, 'linger_s': linger_s,
+               'clock_hz': clock_hz, 'clock_topics': clock_topics,
+               'clock_topics_all': clock_topics_all}
     if node is not None:
-        return _play_on(node, bag, rate, loop, topics, wait_for_subscribers_s, wait_topics,
-                        stop, linger_s)
+        return _play_on(node, bag, **options)
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     context = rclpy.Context()
@@ -148,24 +291,31 @@ def play_bag(bag: PathLike, *, node: Any = None, rate: float = 1.0, loop: bool =
     try:
         own = rclpy.create_node('unav_bag_player', context=context)
         try:
-            return _play_on(own, bag, rate, loop, topics, wait_for_subscribers_s, wait_topics,
-                            stop, linger_s)
+            return _play_on(own, bag, **options)
         finally:
             own.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
 
 
-def _play_on(node, bag, rate, loop, topics, wait_s, wait_topics, stop, linger_s) -> PlayStats:
-    player = BagPlayer(node, bag, topics, rate, loop)
+def _play_on(node, bag, *, rate, loop, topics, wait_s, wait_topics, stop, linger_s, clock_hz,
+             clock_topics, clock_topics_all) -> PlayStats:
+    player = BagPlayer(node, bag, topics, rate, loop, clock_hz, clock_topics, clock_topics_all)
     try:
         if wait_s > 0:
             player.wait_for_subscribers(wait_s, wait_topics)
-        LOG.info('playing %s (%d messages on %s) at rate %g', bag, player.info.message_count,
-                 ', '.join(player.topics), rate)
+        clock = ''
+        if player.clock is not None:
+            clock = ', /clock' + (f' at {player.clock_hz:g} Hz' if player.clock_hz > 0 else '') \
+                + (' before messages' if player.clock_topics else '')
+        count = sum(player.info.topics[t].message_count for t in player.topics)
+        LOG.info('playing %s (%d messages on %s) at rate %g%s', bag, count,
+                 ', '.join(player.topics), rate, clock)
         stats = player.play(stop)
         time.sleep(linger_s)
         return stats
     finally:
         for publisher in player.publishers.values():
             node.destroy_publisher(publisher)
+        if player.clock is not None:
+            node.destroy_publisher(player.clock.publisher)

@@ -16,7 +16,7 @@ import threading
 import time
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
-from unav_ros.bag.bagfile import BagError, BagWriter
+from unav_ros.bag.bagfile import BagError, BagWriter, DEFAULT_STORAGE
 from unav_ros.bag.msgtypes import (BagTypeError, jazzy_definition, KNOWN_TOPIC_TYPES,
                                    message_class, normalize_topic)
 from unav_ros.bag.qos import record_qos
@@ -48,7 +48,7 @@ class BagRecorder:
     """Raw subscriptions on ``node`` writing to a new bag; :meth:`close` finishes it."""
 
     def __init__(self, node: Any, out: PathLike, topics: Sequence[str],
-                 storage: str = 'sqlite3',
+                 storage: str = DEFAULT_STORAGE,
                  topic_types: Optional[Mapping[str, str]] = None) -> None:
         if not topics:
             raise BagError(f'{out}: no topics to record')
@@ -155,7 +155,7 @@ class BagRecorder:
             self._writer.abort()
 
 
-def record_bag(out: PathLike, topics: Sequence[str], storage: str = 'sqlite3',
+def record_bag(out: PathLike, topics: Sequence[str], storage: str = DEFAULT_STORAGE,
                duration_s: Optional[float] = None,
                topic_types: Optional[Mapping[str, str]] = None,
                domain_id: Optional[int] = None,

@@ -291,6 +291,9 @@ class LocalizerNode(Node):
 
     def _watch_camera(self) -> None:
         now = self._clock_s()
+        if self.started_time <= 0.0:   # use_sim_time before the first /clock: count from it
+            self.started_time = now
+            return
         last = self.last_frame_time if self.last_frame_time is not None else self.started_time
         if now - last > self.camera_timeout and \
                 now - self.last_timeout_report > self.camera_timeout:

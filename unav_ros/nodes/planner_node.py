@@ -6,9 +6,15 @@ Thin glue over :mod:`unav_ros.navigation`: poses (``unav/pose``, frame
 :class:`~unav_ros.navigation.guidance.Guidance`; its prompts are published on
 ``unav/instruction`` (urgent ones start with ``!``), the current route on
 ``unav/route`` (``PoseArray`` in ``map``, each pose facing along its leg; an
-empty array when there is no route) and the destinations once, transient-local,
-on ``unav/destinations`` as a JSON list of ``{"name", "x_px", "y_px", "x_m",
-"y_m"}`` (``x_m``, ``y_m``: metres in ``map``). A destination name on
+empty array when there is no route; kept for the trial runner and the tests) and
+the same poses as a ``nav_msgs/Path`` on ``unav/path`` (for RViz), the
+destinations once, transient-local, on ``unav/destinations`` as a JSON list of
+``{"name", "x_px", "y_px", "x_m", "y_m"}`` (``x_m``, ``y_m``: metres in
+``map``). For RViz (``config/unav.rviz``) it also publishes, transient-local, the
+walls once as ``unav/map`` (``nav_msgs/OccupancyGrid``, ``map_resolution_m``) and
+``unav/map_markers`` (``visualization_msgs/MarkerArray``: walls, navigation graph,
+destinations with their names, the current target; published again when the
+target changes); :mod:`unav_ros.nodes.map_msgs` builds these. A destination name on
 ``unav/destination`` starts guidance; an empty one stops it. ``unav/command``
 (JSON ``{"command": "next"}`` or ``{"command": "stop"}``, from the voice node)
 says the current step again from the traveller's position, or stops guidance.
@@ -18,21 +24,24 @@ import json
 import math
 
 from geometry_msgs.msg import Pose, PoseArray, PoseWithCovarianceStamped
+from nav_msgs.msg import OccupancyGrid, Path
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from unav_ros import mapfile
 from unav_ros.geometry import quaternion_to_yaw, yaw_to_heading, yaw_to_quaternion
-from unav_ros.navigation.guidance import Guidance, GuidanceConfig
+from unav_ros.navigation.guidance import Guidance, GuidanceConfig, NAVIGATING, WAITING
 from unav_ros.navigation.map_planner import load_map_planner
 from unav_ros.navigation.route import COMFORT_M
+from unav_ros.nodes import map_msgs
 from unav_ros.nodes.params import declare
 from unav_ros.nodes.spin import spin_node
+from visualization_msgs.msg import MarkerArray
 
 
 class PlannerNode(Node):
-    """Subscribes pose, destination and status; publishes route, instructions, destinations."""
+    """Subscribes pose, destination and status; publishes route, instructions, map for RViz."""
 
     def __init__(self) -> None:
         super().__init__('planner_node')
@@ -87,7 +96,11 @@ class PlannerNode(Node):
                             'routes pulled taut round corners)')
         destination = declare(self, 'destination', '',
                               'Destination to guide to from start-up (empty: wait for one)')
-        self.frame_id = declare(self, 'frame_id', 'map', 'Frame of poses and the route')
+        self.frame_id = declare(self, 'frame_id', 'map',
+                                'Frame of poses, the route and the map (unav/map, ...)')
+        resolution_m = declare(self, 'map_resolution_m', 0.05,
+                               'Cell size of the walls grid on unav/map (for RViz), metres',
+                               read_only=True)
         if not map_dir:
             raise ValueError('parameter map_dir is required (a map directory)')
         self.map = load_map_planner(map_dir, comfort_m)
@@ -98,13 +111,18 @@ class PlannerNode(Node):
         self.instruction_pub = self.create_publisher(String, 'unav/instruction', reliable)
         self.route_pub = self.create_publisher(PoseArray, 'unav/route', latched)
         self.destinations_pub = self.create_publisher(String, 'unav/destinations', latched)
+        self.path_pub = self.create_publisher(Path, 'unav/path', latched)
+        self.grid_pub = self.create_publisher(OccupancyGrid, 'unav/map', latched)
+        self.markers_pub = self.create_publisher(MarkerArray, 'unav/map_markers', latched)
         self.create_subscription(PoseWithCovarianceStamped, 'unav/pose', self._on_pose, reliable)
         self.create_subscription(String, 'unav/destination', self._on_destination, reliable)
         self.create_subscription(String, 'unav/status', self._on_status, reliable)
         self.create_subscription(String, 'unav/command', self._on_command, reliable)
         self._route = None
+        self._target = None
         self._warned = set()
         self._publish_destinations()
+        self._publish_map(resolution_m)
         self.get_logger().info(f'navigation map {self.map.map_dir}: '
                                f'{len(self.map.places)} destinations')
         if destination:
@@ -172,6 +190,11 @@ class PlannerNode(Node):
         if route is not self._route:
             self._route = route
             self._publish_route(route)
+        active = self.guidance.state in (WAITING, NAVIGATING)
+        target = self.guidance.destination if active else None
+        if target != self._target:
+            self._target = target
+            self._publish_markers()
 
     def _publish_route(self, route) -> None:
         msg = PoseArray()
@@ -187,6 +210,25 @@ class PlannerNode(Node):
                  pose.orientation.w) = yaw_to_quaternion(yaw)
                 msg.poses.append(pose)
         self.route_pub.publish(msg)
+        self.path_pub.publish(map_msgs.route_path(msg))
+
+    def _publish_map(self, resolution_m: float) -> None:
+        planner, stamp = self.map.planner, self.get_clock().now().to_msg()
+        boundaries_px = planner.index.segments
+        width_px = mapfile.read_manifest(self.map.map_dir)['floorplan_size'][0]
+        grid = map_msgs.occupancy_grid(boundaries_px, self.map.frame, width_px, resolution_m,
+                                       self.frame_id, stamp)
+        self.grid_pub.publish(grid)
+        self._static_markers = map_msgs.static_markers(boundaries_px, planner.graph,
+                                                       self.map.places, self.map.frame,
+                                                       self.frame_id, stamp)
+        self._publish_markers()
+
+    def _publish_markers(self) -> None:
+        place = self.guidance.planner.places.get(self._target) if self._target else None
+        target = map_msgs.target_marker(place, self.map.frame, self.frame_id,
+                                        self.get_clock().now().to_msg())
+        self.markers_pub.publish(map_msgs.marker_array(self._static_markers, target))
 
     def _publish_destinations(self) -> None:
         rows = []
