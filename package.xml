@@ -23,6 +23,8 @@
   <!-- nav_msgs, visualization_msgs: planner_node's unav/map, unav/path, unav/map_markers -->
   <depend>nav_msgs</depend>
   <depend>visualization_msgs</depend>
+  <!-- diagnostic_msgs: every node's /diagnostics (unav_ros/nodes/diagnostics.py) -->
+  <depend>diagnostic_msgs</depend>
 
   <exec_depend>ament_index_python</exec_depend>
   <!-- launch and launch_ros: config/backpack.launch.py -->

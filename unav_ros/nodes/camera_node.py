@@ -5,6 +5,11 @@ Thin glue over :mod:`unav_ros.capture`: a capture thread reads frames (with
 reconnect), stamps them at capture, paces file sources to their frame rate and
 publishes bgr8 images with sensor-data QoS, optionally decimated to
 ``publish_rate``.
+
+Once a second ``/diagnostics`` carries ``camera_node: camera`` (hardware_id: the
+device): OK while streaming, WARN while the camera is unavailable (unplugged, being
+reopened every ``reconnect_interval``) or the file or folder ended
+(:func:`unav_ros.health.camera_health`).
 """
 
 import threading
@@ -18,9 +23,13 @@ from sensor_msgs.msg import Image
 
 from unav_ros.capture import CameraReader, CameraState, CaptureConfig, source_kind, SourceKind, \
     to_bgr8
+from unav_ros.health import camera_health, Health
+from unav_ros.nodes.diagnostics import Diagnostics
 from unav_ros.nodes.image_msgs import bgr8_to_msg
 from unav_ros.nodes.params import declare
 from unav_ros.nodes.spin import spin_node
+
+DIAGNOSTIC = 'camera'   # /diagnostics status 'camera_node: camera'
 
 
 class CameraNode(Node):
@@ -46,6 +55,9 @@ class CameraNode(Node):
         self.publisher = self.create_publisher(Image, 'image_raw', qos_profile_sensor_data)
         self.reader = CameraReader(self.config, reconnect, on_state=self._on_state)
         self.published = 0
+        self.last_published = None   # time.monotonic() of the last published frame
+        self.diagnostics = Diagnostics(self, DIAGNOSTIC, self._health,
+                                       hardware_id=self.config.device)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._capture_loop, daemon=True)
         self._thread.start()
@@ -58,6 +70,14 @@ class CameraNode(Node):
             log.info(f'camera source ended: {why} ({self.published} frames published)')
         else:
             log.error(f'camera unavailable: {why}')
+
+    def _health(self) -> Health:
+        stats = self.reader.stats
+        since = None if self.last_published is None else time.monotonic() - self.last_published
+        return camera_health(state=self.reader.state.value, device=self.config.device,
+                             frames=stats.frames, published=self.published,
+                             decode_errors=stats.decode_errors, reconnects=stats.reconnects,
+                             seconds_since_frame=since)
 
     def _capture_loop(self) -> None:
         paced = source_kind(self.config.device) is not SourceKind.DEVICE
@@ -89,6 +109,7 @@ class CameraNode(Node):
                     return
                 raise
             self.published += 1
+            self.last_published = time.monotonic()
 
     def destroy_node(self) -> None:
         """Stop the capture thread, release the camera, then destroy the node."""
@@ -100,7 +121,7 @@ class CameraNode(Node):
 
 def main(args=None) -> int:
     """Run camera_node."""
-    return spin_node(CameraNode, 'camera_node', args=args)
+    return spin_node(CameraNode, 'camera_node', args=args, what=DIAGNOSTIC)
 
 
 if __name__ == '__main__':

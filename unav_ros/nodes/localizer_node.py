@@ -27,12 +27,19 @@ Frames that arrive while a localization runs are dropped and counted. With no
 frame for ``camera_timeout`` seconds the status says so (``reason: "no camera
 images"``), repeatedly, so the planner can tell the traveller.
 
+Once a second ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) carries
+``localizer_node: localization`` (hardware_id: the map directory): WARN while no
+images arrive or when the last localizations all failed, with frame counts and the
+median stage timings (:func:`unav_ros.health.localizer_health`); a map that cannot
+load is one ERROR before the node exits.
+
 Every option of :class:`~unav_ros.localization.config.LocalizerConfig` is a
 parameter of the same name; its dict options (``extractor_conf``,
 ``matcher_conf``, ``global_conf``: runtime, device, weights paths...) take JSON
 strings.
 """
 
+from collections import deque
 from dataclasses import fields, MISSING
 import json
 import os
@@ -49,11 +56,13 @@ from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import String
 
 from unav_ros.geometry import yaw_to_quaternion
+from unav_ros.health import Health, localizer_health, TIMING_WINDOW
 from unav_ros.localization import Localizer
 from unav_ros.localization.config import ConfigError, LocalizerConfig
 from unav_ros.localization.focal import load_focal, remove_focal, save_focal
 from unav_ros.mapfile import MapError
 from unav_ros.models import ModelError
+from unav_ros.nodes.diagnostics import Diagnostics
 from unav_ros.nodes.image_msgs import (check_image_msg, compressed_to_bgr8, ImageMessageError,
                                        msg_to_bgr8)
 from unav_ros.nodes.latest_frame import LatestFrame, RateLimiter
@@ -63,6 +72,7 @@ from unav_ros.status import NO_CAMERA_IMAGES
 from unav_ros.tracking import (fix_from_result, prior_of, Tracker, TrackerConfig,
                                walls_of_map)
 
+DIAGNOSTIC = 'localization'   # /diagnostics status 'localizer_node: localization'
 UNKNOWN_VARIANCE = 1e6  # z, roll, pitch: not estimated (the traveller walks on a floor)
 
 OPTION_HELP = {
@@ -164,6 +174,9 @@ class LocalizerNode(Node):
         self.bad_kinds: Dict[str, int] = {}
         self.attempts = 0
         self.successes = 0
+        self.failures_in_row = 0
+        self.last_reason = ''
+        self.recent = deque(maxlen=TIMING_WINDOW)   # (latency_ms, timing_ms) of attempts
         self.last_frame_time: Optional[float] = None
         self.started_time = self._clock_s()
         self.last_timeout_report = -float('inf')
@@ -177,6 +190,7 @@ class LocalizerNode(Node):
             self.create_subscription(Image, 'image_raw', self._on_image,
                                      qos_profile_sensor_data)
         self.create_timer(0.5, self._watch_camera)
+        self.diagnostics = Diagnostics(self, DIAGNOSTIC, self._health, hardware_id=map_dir)
         self._stop = threading.Event()
         self._worker = threading.Thread(target=self._work, daemon=True)
         self._worker.start()
@@ -289,17 +303,35 @@ class LocalizerNode(Node):
         self._publish_status({'ok': False, 'reason': f'bad image: {exc.kind}'},
                              stamp=msg.header.stamp)
 
+    def _seconds_without_images(self, now: float) -> float:
+        """Return the seconds since the last image (since start-up before the first)."""
+        if self.last_frame_time is not None:
+            return now - self.last_frame_time
+        return now - self.started_time if self.started_time > 0.0 else 0.0
+
     def _watch_camera(self) -> None:
         now = self._clock_s()
         if self.started_time <= 0.0:   # use_sim_time before the first /clock: count from it
             self.started_time = now
             return
-        last = self.last_frame_time if self.last_frame_time is not None else self.started_time
-        if now - last > self.camera_timeout and \
+        without = self._seconds_without_images(now)
+        if without > self.camera_timeout and \
                 now - self.last_timeout_report > self.camera_timeout:
             self.last_timeout_report = now
             self._publish_status({'ok': False, 'reason': NO_CAMERA_IMAGES,
-                                  'seconds_without_images': round(now - last, 1)})
+                                  'seconds_without_images': round(without, 1)})
+
+    def _health(self) -> Health:
+        received, dropped = self.slot.counts()
+        recent = list(self.recent)
+        return localizer_health(
+            seconds_without_images=self._seconds_without_images(self._clock_s()),
+            camera_timeout=self.camera_timeout, received=received, dropped=dropped,
+            malformed=sum(self.bad_kinds.values()), attempts=self.attempts,
+            successes=self.successes, failures_in_row=self.failures_in_row,
+            last_reason=self.last_reason, latencies_ms=[r[0] for r in recent],
+            timings_ms=[r[1] for r in recent],
+            track_state=self.tracker.state if self.tracking else None)
 
     def _decode(self, msg) -> Optional[Any]:
         try:
@@ -331,6 +363,9 @@ class LocalizerNode(Node):
             status = result.to_json()
             status.pop('cam_to_world', None)
             status['latency_ms'] = round(1000.0 * (time.monotonic() - started), 1)
+            self.recent.append((status['latency_ms'], status['timing_ms']))
+            self.failures_in_row = 0 if result.ok else self.failures_in_row + 1
+            self.last_reason = status.get('reason') or ''
             status.update(self._publish_poses(result, msg.header.stamp))
             self._publish_status(status, stamp=msg.header.stamp)
 
@@ -397,7 +432,7 @@ def _pose_msg(stamp, x_m: float, y_m: float, yaw: float, cov_xy: np.ndarray,
 def main(args=None) -> int:
     """Run localizer_node; exit 1 with one clear line if the map or models cannot load."""
     return spin_node(LocalizerNode, 'localizer_node', fatal=(MapError, ModelError, ConfigError),
-                     prefix='cannot start: ', args=args)
+                     prefix='cannot start: ', args=args, what=DIAGNOSTIC)
 
 
 if __name__ == '__main__':

@@ -18,6 +18,12 @@ target changes); :mod:`unav_ros.nodes.map_msgs` builds these. A destination name
 ``unav/destination`` starts guidance; an empty one stops it. ``unav/command``
 (JSON ``{"command": "next"}`` or ``{"command": "stop"}``, from the voice node)
 says the current step again from the traveller's position, or stops guidance.
+
+Once a second ``/diagnostics`` carries ``planner_node: guidance`` (hardware_id: the
+map directory): the guidance state and destination, WARN when the localizer reports
+no camera images or guidance has lost the traveller
+(:func:`unav_ros.health.planner_health`); a map that cannot load is one ERROR
+before the node exits.
 """
 
 import json
@@ -31,13 +37,17 @@ from std_msgs.msg import String
 
 from unav_ros import mapfile
 from unav_ros.geometry import quaternion_to_yaw, yaw_to_heading, yaw_to_quaternion
+from unav_ros.health import Health, planner_health
 from unav_ros.navigation.guidance import Guidance, GuidanceConfig, NAVIGATING, WAITING
 from unav_ros.navigation.map_planner import load_map_planner
 from unav_ros.navigation.route import COMFORT_M
 from unav_ros.nodes import map_msgs
+from unav_ros.nodes.diagnostics import Diagnostics
 from unav_ros.nodes.params import declare
 from unav_ros.nodes.spin import spin_node
 from visualization_msgs.msg import MarkerArray
+
+DIAGNOSTIC = 'guidance'   # /diagnostics status 'planner_node: guidance'
 
 
 class PlannerNode(Node):
@@ -121,6 +131,8 @@ class PlannerNode(Node):
         self._route = None
         self._target = None
         self._warned = set()
+        self._localizer_reason = None   # the reason of the last unav/status
+        self.diagnostics = Diagnostics(self, DIAGNOSTIC, self._health, hardware_id=map_dir)
         self._publish_destinations()
         self._publish_map(resolution_m)
         self.get_logger().info(f'navigation map {self.map.map_dir}: '
@@ -180,7 +192,15 @@ class PlannerNode(Node):
             self._warn_once('status', f'ignoring unav/status without a JSON "ok": {msg.data!r}')
             return
         reason = str(status.get('reason', ''))
+        self._localizer_reason = reason
         self._speak(self.guidance.update_localization(ok, self._now(), reason))
+
+    def _health(self) -> Health:
+        g = self.guidance
+        return planner_health(state=g.state, destination=g.destination,
+                              route_m=g.route.length_m if g.route is not None else None,
+                              failures=g.failures, failure_streak=g.config.failure_streak,
+                              replans=g.replans, last_reason=self._localizer_reason)
 
     def _speak(self, prompts) -> None:
         for p in prompts:
@@ -241,7 +261,8 @@ class PlannerNode(Node):
 
 def main(args=None) -> int:
     """Run planner_node; exit 1 with one clear line for a bad map or parameters."""
-    return spin_node(PlannerNode, 'planner_node', fatal=(mapfile.MapError, ValueError), args=args)
+    return spin_node(PlannerNode, 'planner_node', fatal=(mapfile.MapError, ValueError), args=args,
+                     what=DIAGNOSTIC)
 
 
 if __name__ == '__main__':

@@ -11,6 +11,11 @@ clock) says what is being spoken now, after the queue's policy: a prompt replace
 in the queue never appears there. The queue's repeat interval and the file
 output's real-time wait follow the node's clock, so with ``use_sim_time`` (a
 closed-loop trial, :mod:`unav_ros.trials`) speech takes simulated time.
+
+Once a second ``/diagnostics`` carries ``speech_node: speech`` (hardware_id: the
+audio device): the queue length and counts, WARN when the last utterance could not
+be spoken (:func:`unav_ros.health.speech_health`); an engine that cannot start is
+one ERROR before the node exits.
 """
 
 import json
@@ -21,11 +26,15 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
+from unav_ros.health import Health, speech_health
+from unav_ros.nodes.diagnostics import Diagnostics
 from unav_ros.nodes.params import declare
 from unav_ros.nodes.spin import spin_node
 from unav_ros.speech.engines import make_engine, SpeechError
 from unav_ros.speech.output import AudioOutput, wav_duration
 from unav_ros.speech.prompt_queue import PromptQueue
+
+DIAGNOSTIC = 'speech'   # /diagnostics status 'speech_node: speech'
 
 
 class SpeechNode(Node):
@@ -51,6 +60,11 @@ class SpeechNode(Node):
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(String, 'unav/instruction', self._on_instruction, reliable)
         self.spoken_pub = self.create_publisher(String, 'unav/spoken', reliable)
+        self.device = device
+        self.spoken = 0
+        self.failed = 0
+        self.last_error = None   # the last utterance's error; None once one is spoken
+        self.diagnostics = Diagnostics(self, DIAGNOSTIC, self._health, hardware_id=device)
         self._stop = threading.Event()
         self._worker = threading.Thread(target=self._speak_loop, daemon=True)
         self._worker.start()
@@ -62,6 +76,12 @@ class SpeechNode(Node):
     def _sleep(self, seconds: float) -> None:
         """Wait ``seconds`` of the node's clock (simulated time under use_sim_time)."""
         self.get_clock().sleep_for(Duration(nanoseconds=int(seconds * 1e9)))
+
+    def _health(self) -> Health:
+        return speech_health(engine=self.engine.name, device=self.device,
+                             queued=len(self.queue.pending()), dropped=self.queue.dropped,
+                             spoken=self.spoken, failed=self.failed,
+                             last_error=self.last_error)
 
     def _on_instruction(self, msg: String) -> None:
         if not self.queue.put(msg.data):
@@ -82,7 +102,11 @@ class SpeechNode(Node):
                 where = self.output.play(wav, prompt.text)
             except SpeechError as exc:
                 self.get_logger().error(f'cannot speak {prompt.text!r}: {exc}')
+                self.failed += 1
+                self.last_error = str(exc)
                 continue
+            self.spoken += 1
+            self.last_error = None
             self.get_logger().info(f'said ({wav_duration(wav):.1f} s -> {where}): '
                                    f'{prompt.text}')
 
@@ -95,7 +119,8 @@ class SpeechNode(Node):
 
 def main(args=None) -> int:
     """Run speech_node; exit 1 with one clear line if it cannot speak."""
-    return spin_node(SpeechNode, 'speech_node', fatal=(SpeechError,), args=args)
+    return spin_node(SpeechNode, 'speech_node', fatal=(SpeechError,), args=args,
+                     what=DIAGNOSTIC)
 
 
 if __name__ == '__main__':

@@ -6,16 +6,21 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from unav_ros.nodes.diagnostics import publish_fatal
+
 
 def spin_node(make_node: Callable[[], Node], name: str,
               fatal: Tuple[Type[BaseException], ...] = (), prefix: str = '',
-              args: Optional[Sequence[str]] = None) -> int:
+              args: Optional[Sequence[str]] = None, what: str = 'node') -> int:
     """
     Create the node with ``make_node`` and spin it until shutdown; return the exit status.
 
     An exception of a type in ``fatal`` (a missing map, a bad parameter, a missing engine)
-    is logged as one fatal line, ``prefix`` + message, and gives exit status 1; Ctrl-C
-    and external shutdown give 0. The node is always destroyed and rclpy shut down.
+    is logged as one fatal line, ``prefix`` + message, and published once on
+    ``/diagnostics`` as an ERROR named ``'<name>: <what>'`` (the node's own diagnostic
+    name, :mod:`unav_ros.nodes.diagnostics`; waiting up to 4 s for a subscriber), and
+    gives exit status 1; Ctrl-C and external shutdown give 0. The node is always
+    destroyed and rclpy shut down.
     """
     rclpy.init(args=args)
     node = None
@@ -26,6 +31,10 @@ def spin_node(make_node: Callable[[], Node], name: str,
         pass
     except fatal as exc:
         rclpy.logging.get_logger(name).fatal(f'{prefix}{exc}')
+        try:
+            publish_fatal(name, what, str(exc))
+        except KeyboardInterrupt:
+            pass
         return 1
     finally:
         if node is not None:

@@ -23,6 +23,11 @@ Topics
   ``unav/voice`` (std_msgs/String, JSON, one per utterance: ``text``,
   ``confidence``, ``intent``, ``destination``, ``duration_s``, ``decode_ms``) for logs
   and evaluation.
+
+  ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, once a second):
+  ``voice_node: voice`` (hardware_id: the audio input or ALSA device), ERROR when
+  listening stopped on an audio or recogniser error, WARN when the input ended or
+  no destination can be spoken (:func:`unav_ros.health.voice_health`).
 """
 
 from collections import deque
@@ -39,6 +44,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, String
 
 from unav_ros.geometry import quaternion_to_yaw
+from unav_ros.health import Health, voice_health
+from unav_ros.nodes.diagnostics import Diagnostics
 from unav_ros.nodes.params import declare
 from unav_ros.nodes.spin import spin_node
 from unav_ros.voice.assistant import Action
@@ -51,6 +58,7 @@ from unav_ros.voice.segmenter import PushToTalkSegmenter, VadSegmenter
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DIAGNOSTIC = 'voice'   # /diagnostics status 'voice_node: voice'
 
 
 class VoiceNode(Node):
@@ -105,6 +113,10 @@ class VoiceNode(Node):
             self.create_subscription(Bool, 'unav/push_to_talk', self._on_ptt, RELIABLE)
         self._stop = threading.Event()
         self._capture: Optional[AlsaCapture] = None
+        self.utterances = 0
+        self.listen_error: Optional[str] = None   # what stopped the worker, if anything
+        self.source = self.audio_input or f'alsa:{self.audio_device}'
+        self.diagnostics = Diagnostics(self, DIAGNOSTIC, self._health, hardware_id=self.source)
         self._worker = threading.Thread(target=self._listen, daemon=True)
         self._worker.start()
 
@@ -145,6 +157,12 @@ class VoiceNode(Node):
             self.ptt.press()
         else:
             self.ptt.release()
+
+    def _health(self) -> Health:
+        return voice_health(listening=self._worker.is_alive(), error=self.listen_error,
+                            source=self.source, trigger=self.trigger,
+                            destinations=len(self.listener.grammar.destinations),
+                            utterances=self.utterances)
 
     # --- audio -----------------------------------------------------------------------------
 
@@ -198,11 +216,13 @@ class VoiceNode(Node):
                     break
                 self._handle(utterance)
         except (AudioError, RecognizerError) as exc:
+            self.listen_error = str(exc)
             self.get_logger().error(str(exc))
 
     def _handle(self, utterance: np.ndarray) -> None:
         with self._lock:
             heard = self.listener.hear(utterance)
+        self.utterances += 1
         self._report(heard)
         for action in heard.actions:
             self._publish(action)
@@ -246,7 +266,8 @@ class VoiceNode(Node):
 def main(args=None) -> int:
     """Run voice_node; exit 1 with one clear line if it cannot listen."""
     return spin_node(VoiceNode, 'voice_node',
-                     fatal=(RecognizerError, AudioError, PlacesError, ValueError), args=args)
+                     fatal=(RecognizerError, AudioError, PlacesError, ValueError), args=args,
+                     what=DIAGNOSTIC)
 
 
 if __name__ == '__main__':
