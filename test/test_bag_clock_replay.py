@@ -141,9 +141,12 @@ def test_clock_is_the_bag_time(replays):
     assert 'on /clock' in sim['log']
     assert len(clock) > 20, len(clock)  # 40 Hz for about 3 s of wall time
     assert all(b >= a for a, b in zip(clock, clock[1:])), 'the /clock went back'
-    # from the first frame's time to (at most a tick before) the last's
-    assert STAMPS_NS[0] <= clock[0] < STAMPS_NS[1] and clock[-1] <= STAMPS_NS[-1]
-    assert clock[-1] - clock[0] > 0.9 * (STAMPS_NS[-1] - STAMPS_NS[0])
+    # within the walk, up to (at most a tick of bag time before) the last frame's time;
+    # the client may hear the first messages late: a new participant here matched 1.8 to
+    # 2.9 s after start-up (a clean-clone CI run heard the clock from 2.7 s of bag time)
+    assert STAMPS_NS[0] <= clock[0] < STAMPS_NS[-1] and clock[-1] <= STAMPS_NS[-1]
+    assert clock[-1] >= STAMPS_NS[-1] - 0.5e9, (clock[-1], STAMPS_NS[-1])
+    assert clock[-1] - clock[0] > 0.25 * (STAMPS_NS[-1] - STAMPS_NS[0])
 
 
 def test_node_timing_follows_the_bag_clock(replays):
