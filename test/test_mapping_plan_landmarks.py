@@ -1,11 +1,12 @@
 """Landmarks from the floor plan (unav_ros.mapping.plan_landmarks): a crafted room, a map."""
 
 import numpy as np
+import pytest
 
 from unav_ros import mapfile
 from unav_ros.geometry import apply_floorplan_transform
-from unav_ros.mapping.plan_landmarks import (add_plan_landmarks, cast_to_walls,
-                                             plan_landmarks)
+from unav_ros.mapping.plan_landmarks import (add_plan_landmarks, cast_to_walls, fit_plane,
+                                             FLOOR_SEARCH_M, plan_landmarks, PlaneRays)
 from unav_ros.mapping.poses import floorplan_frame_pose, floorplan_frame_transform, pose_matrix
 from unav_ros.navigation.segments import SegmentIndex
 from unav_ros.sim import load_site
@@ -68,6 +69,65 @@ def test_plan_landmarks_lie_on_the_wall_and_reproject_exactly():
     assert np.array_equal(new_ids[0][tri], ids[tri])
 
 
+def test_floor_landmarks_from_the_floor_plane_the_landmarks_show():
+    """
+    Find the floor 1.5 m below from triangulated floor points; give the rest of the floor 3D.
+
+    Keypoints in the lower part of the image see the floor before the wall: they get
+    the floor's point (exact, reprojecting within 1 px); without the floor's peak in
+    the landmarks (planes off) they get nothing.
+    """
+    P, R, c = _camera()
+    u, v = np.meshgrid(np.arange(20, 640, 20.0), np.arange(332, 360, 2.0))
+    uv = np.stack([u.ravel(), v.ravel()], 1)   # the floor 1.5 m down, before the wall 5 m away
+    fx, fy, cx, cy = INTRINSICS[2:]
+    rays = np.stack([(uv[:, 0] - cx) / fx, (uv[:, 1] - cy) / fy, np.ones(len(uv))], 1) @ R.T
+    down = R[:, 1]
+    t = 1.5 / (rays @ down)
+    xyz_true = c + t[:, None] * rays
+    ids = np.full(len(uv), -1)
+    tri = np.arange(0, len(uv), 3)
+    ids[tri] = np.arange(len(tri))
+    args = ([uv], [ids], xyz_true[tri], P[None], INTRINSICS[None], ROOM_PX,
+            floorplan_frame_transform(MPP), MPP)
+    found = plan_landmarks(*args)
+    assert abs(found.floor_m + 1.5) < 0.02 and found.ceiling_m is None
+    kp, rows = found.keypoint_ids[0], found.landmark_rows[0]
+    assert len(kp) == len(uv) - len(tri) and found.added_by_surface == (0, len(kp), 0)
+    assert np.abs(found.xyz[rows] - xyz_true[kp]).max() < 1e-3
+    X = (found.xyz[rows] - c) @ R
+    proj = np.stack([fx * X[:, 0] / X[:, 2] + cx, fy * X[:, 1] / X[:, 2] + cy], 1)
+    assert np.abs(proj - uv[kp]).max() < 1.0
+    # a ceiling given over the floor: 2.8 m above the fitted floor, seen by no keypoint here
+    ceiled = plan_landmarks(*args, ceiling_over_floor_m=2.8)
+    assert ceiled.ceiling_m == pytest.approx(found.floor_m + 2.8)
+    assert ceiled.added_by_surface == found.added_by_surface
+    walls_only = plan_landmarks(*args, planes=False)
+    assert walls_only.floor_m is None and len(walls_only.keypoint_ids[0]) == 0
+
+
+def test_fit_plane_takes_the_height_the_rays_agree_with():
+    """
+    Find a floor 1.6 m down that 60 % of the downward rays see; none from a wall's spread.
+
+    The rays meet each candidate height at their own depth; only the true floor has
+    most of them see their landmark there. Landmarks spread over all heights (a wall
+    seen at a slant) convince no height.
+    """
+    rng = np.random.default_rng(0)
+    n = 2000
+    climb = -rng.uniform(0.1, 0.6, n)                    # looking down, 6-37 deg
+    floor = rng.random(n) < 0.6
+    landmark = np.where(floor, -1.6 + rng.normal(0, 0.03, n), rng.uniform(-1.5, 1.0, n))
+    rays = PlaneRays(np.zeros(n), climb, np.full(n, np.inf), landmark)
+    assert abs(fit_plane(rays, FLOOR_SEARCH_M) + 1.6) < 0.02
+    spread = PlaneRays(np.zeros(n), climb, np.full(n, np.inf), rng.uniform(-2.5, 1.0, n))
+    assert fit_plane(spread, FLOOR_SEARCH_M) is None
+    # rays that meet a wall first (closer than the floor) are not asked about the floor
+    blocked = PlaneRays(np.zeros(n), climb, np.full(n, 0.5), landmark)
+    assert fit_plane(blocked, FLOOR_SEARCH_M) is None
+
+
 def test_keypoints_on_furniture_get_no_plan_landmark():
     """Where the triangulated neighbours stand 3 m in front of the wall, nothing is added."""
     P, R, c = _camera()
@@ -109,26 +169,51 @@ def test_a_view_without_landmarks_follows_the_whole_map():
     assert len(off.keypoint_ids[1]) == 0 and len(off.keypoint_ids[0]) == 0
 
 
-def test_plan_landmarks_on_a_built_map_lie_on_the_true_walls(small_map, small_site):
+def _plan_landmarks_of(map_dir, **options):
+    """Run plan_landmarks on a built map's triangulated landmarks (seen by two views or more)."""
+    data = mapfile.load_map(map_dir)
+    feats = [data.features[i] for i in range(len(data.views))]
+    ids = [np.asarray(f.landmark_ids) for f in feats]
+    flat = np.concatenate(ids)
+    seen = np.bincount(flat[flat >= 0], minlength=len(data.landmarks_xyz))
+    ids = [np.where((i >= 0) & (seen[np.maximum(i, 0)] >= 2), i, -1) for i in ids]
+    return data, plan_landmarks([f.keypoints for f in feats], ids, data.landmarks_xyz,
+                                data.views.cam_to_world, data.views.intrinsics,
+                                data.boundaries_px, data.T, data.meters_per_pixel, **options)
+
+
+def test_plan_landmarks_on_a_built_map_lie_on_the_true_walls_and_floor(small_map, small_site):
     """
-    Put the added landmarks of a built map on the site's true walls.
+    Put the added landmarks of a built map on the site's true walls and floor.
 
     The synthetic building's map (SLAM frame, arbitrary scale); its triangulated
-    landmarks mostly agree with the plan too.
+    landmarks mostly agree with the plan too. The floor's height is given (the
+    mapping camera's height): the ORB test map has too few triangulated floor points
+    to fit it.
     """
-    data = mapfile.load_map(small_map)
-    feats = [data.features[i] for i in range(len(data.views))]
-    found = plan_landmarks([f.keypoints for f in feats], [f.landmark_ids for f in feats],
-                           data.landmarks_xyz, data.views.cam_to_world, data.views.intrinsics,
-                           data.boundaries_px, data.T, data.meters_per_pixel)
+    site = load_site(small_site)
+    camera_m = float(site.meta['mapping']['camera_height_m'])
+    data, found = _plan_landmarks_of(small_map, floor_m=-camera_m)
     summary = found.summary()
     assert summary['with_3d_after'] > summary['with_3d_before'] + 0.05, summary
     assert summary['triangulated_on_walls'] > 0.8, summary
-    site = load_site(small_site)
+    assert found.added_by_surface[0] > 0 and found.added_by_surface[1] > 0, summary
+    assert found.added_by_surface[2] == 0 and found.ceiling_m is None   # never fitted
     px = apply_floorplan_transform(data.T, found.xyz)
     walls = site.full_height_walls_px
-    d = SegmentIndex(walls, 10.0).min_distance(px, px)
-    assert np.percentile(d * site.meters_per_pixel, 95) < 0.1
+    d = SegmentIndex(walls, 10.0).min_distance(px, px) * site.meters_per_pixel
+    height = site.slam.slam_to_floor(found.xyz)[:, 2]
+    assert np.mean((d < 0.1) | (np.abs(height) < 0.05)) > 0.95
+    # the points near the floor lie on it (the floor points, and wall points near the floor)
+    assert np.percentile(np.abs(height[np.abs(height) < 0.5]), 95) < 0.05
+
+
+def test_the_floor_is_fitted_from_the_accuracy_maps_landmarks(accuracy_map, small_site):
+    """The default-models map's triangulated floor points give the floor within 3 cm."""
+    camera_m = float(load_site(small_site).meta['mapping']['camera_height_m'])
+    _, found = _plan_landmarks_of(accuracy_map)
+    assert found.floor_m is not None and abs(found.floor_m + camera_m) < 0.03, found.summary()
+    assert found.added_by_surface[1] > 1000, found.summary()
 
 
 def test_landmarks_of_the_built_map_are_true_to_the_sim_surfaces(small_map, small_site):

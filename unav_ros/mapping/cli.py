@@ -71,7 +71,14 @@ def add_build_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--global-conf', type=json_object_arg, default={}, help='JSON options')
     p.add_argument('--plan-landmarks', action=argparse.BooleanOptionalAction, default=True,
                    help='give keypoints without a triangulated landmark the point where their '
-                   "ray meets a floor-plan wall, where the view's landmarks agree (default: on)")
+                   "ray meets a floor-plan wall or the floor, where the view's landmarks "
+                   'agree (default: on)')
+    p.add_argument('--camera-height-m', type=float, default=0.0,
+                   help="the mapping camera's height over the floor, for floor landmarks "
+                   '(default 0: fitted from the triangulated landmarks)')
+    p.add_argument('--ceiling-height-m', type=float, default=0.0,
+                   help='the ceiling height over the floor, for ceiling landmarks (default 0: '
+                   'none; a fitted ceiling is fooled by signs over doors)')
     p.add_argument('--clearance-m', type=float, default=0.25, help='graph edge clearance (m)')
     p.add_argument('--max-edge-m', type=float, default=12.0, help='longest graph edge (m)')
 
@@ -131,6 +138,7 @@ def config_from_args(args: argparse.Namespace) -> MapConfig:
         extractor_conf=args.extractor_conf, matcher=args.matcher,
         matcher_conf=args.matcher_conf, global_model=args.global_model,
         global_conf=args.global_conf, plan_landmarks=args.plan_landmarks,
+        camera_height_m=args.camera_height_m, ceiling_height_m=args.ceiling_height_m,
         clearance_m=args.clearance_m, max_edge_m=args.max_edge_m)
 
 

@@ -58,6 +58,12 @@ class MapConfig:
     # floor plan, where the view's triangulated landmarks nearby lie on the walls too
     # (unav_ros.mapping.plan_landmarks; needs the floor plan and T)
     plan_landmarks: bool = True
+    # ... and the floor's point below the camera (and the ceiling's, when its height is
+    # given): camera_height_m, the mapping camera's height over the floor (0: fitted
+    # from the triangulated landmarks, none when they show no floor); ceiling_height_m
+    # over the floor (0: no ceiling plane, it is never fitted)
+    camera_height_m: float = 0.0
+    ceiling_height_m: float = 0.0
     # boundaries and graph
     wall_threshold: Optional[int] = None
     min_wall_px: int = 8
@@ -76,6 +82,13 @@ class MapConfig:
                 raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
         if not 0.0 < self.theta_deg <= 360.0:
             raise ValueError(f'theta_deg must be in (0, 360], got {self.theta_deg}')
+        for name in ('camera_height_m', 'ceiling_height_m'):
+            if not float(getattr(self, name)) >= 0.0:
+                raise ValueError(f'{name} must be >= 0 (0: unknown), got {getattr(self, name)}')
+        if self.ceiling_height_m and self.camera_height_m \
+                and self.ceiling_height_m <= self.camera_height_m:
+            raise ValueError(f'ceiling_height_m ({self.ceiling_height_m}) must be above the '
+                             f'camera ({self.camera_height_m} m)')
         if self.meters_per_pixel is not None and not self.meters_per_pixel > 0:
             raise ValueError(f'meters_per_pixel must be > 0, got {self.meters_per_pixel}')
 

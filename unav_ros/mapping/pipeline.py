@@ -156,9 +156,12 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
     landmarks_xyz, landmark_ids = tri.landmarks_xyz, tri.landmark_ids
     if config.plan_landmarks and len(boundaries) and T is not None:
         with rec.stage('plan_landmarks'):
-            found = plan_landmarks([f.keypoints for f in feats], landmark_ids, landmarks_xyz,
-                                   views.cam_to_world, views.intrinsics, boundaries, T,
-                                   config.meters_per_pixel)
+            camera = config.camera_height_m
+            found = plan_landmarks(
+                [f.keypoints for f in feats], landmark_ids, landmarks_xyz, views.cam_to_world,
+                views.intrinsics, boundaries, T, config.meters_per_pixel,
+                floor_m=-camera if camera else None,
+                ceiling_over_floor_m=config.ceiling_height_m or None)
             landmarks_xyz, landmark_ids = add_plan_landmarks(landmarks_xyz, landmark_ids, found)
         summary['plan_landmarks'] = found.summary()
         summary['landmarks']['count'] = len(landmarks_xyz)
