@@ -18,8 +18,10 @@ site's query photos are localized on that one map with each matching case
 One row per (seed, case): success, position median / p90, heading median, the
 shares within (0.25 m, 2 deg), (0.5 m, 5 deg) and (1 m, 10 deg) of all photos, time
 per photo median / p90 (ms, after one warm-up photo), learned-matcher calls per
-photo (mean), and the most frequent failure reasons. ``--set`` options apply to
-every case before the case's own.
+photo (mean), photos placed in the look-alike twin of their room (a perceptual
+alias no single photo can tell apart: the tracker's prior is the answer at run
+time), and the most frequent failure reasons. ``--set`` options apply to every
+case before the case's own.
 """
 
 import argparse
@@ -40,7 +42,7 @@ LOG = logging.getLogger(__name__)
 CASES = ('cheap', 'cascade', 'learned')
 COLUMNS = ['seed', 'case', 'success', 'median_m', 'p90_m', 'heading_median_deg',
            'share_0.25m_2deg', 'share_0.5m_5deg', 'share_1m_10deg', 'ms_median', 'ms_p90',
-           'learned_calls']
+           'learned_calls', 'lookalike']
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -119,12 +121,19 @@ def case_row(samples, records: Sequence[Dict[str, Any]]) -> Dict[str, Any]:
             'ms_median': percentile(ms, 50), 'ms_p90': percentile(ms, 90),
             'learned_calls': float(np.mean([r['learned_calls'] for r in records]))
             if records else 0.0,
+            'lookalike': sum(bool(r.get('lookalike')) for r in records),
             'failures': dict(reasons.most_common())}
 
 
 def localize_case(map_data, options: Dict[str, Any], site: Path,
-                  queries: Sequence[Dict[str, str]]) -> Tuple[List, List[Dict[str, Any]]]:
-    """Localize every query with one case's options (one warm-up photo first)."""
+                  queries: Sequence[Dict[str, str]],
+                  site_data=None) -> Tuple[List, List[Dict[str, Any]]]:
+    """
+    Localize every query with one case's options (one warm-up photo first).
+
+    With ``site_data`` (:class:`unav_ros.sim.site_dir.Site`) each record says whether
+    the photo was placed in the look-alike twin of its room (``lookalike``).
+    """
     from unav_ros.evaluation.metrics import Sample
     from unav_ros.localization.config import LocalizerConfig
     from unav_ros.localization.localizer import Localizer
@@ -138,7 +147,11 @@ def localize_case(map_data, options: Dict[str, Any], site: Path,
                         float(row['heading_deg']), res.ok, res.reason, res.x_m, res.y_m,
                         res.heading_deg, timings_ms=res.timings_ms)
         samples.append(sample)
+        lookalike = bool(sample.localized and site_data is not None and site_data.lookalike_of(
+            site_data.space_at(sample.gt_x_m, sample.gt_y_m))
+            == site_data.space_at(sample.x_m, sample.y_m) != -1)
         records.append({'image': row['image'], 'ok': res.ok, 'reason': res.reason,
+                        'lookalike': lookalike,
                         'error_m': sample.location_error_m,
                         'heading_error_deg': sample.direction_error_deg,
                         'source': res.position_source, 'inliers': res.num_inliers,
@@ -199,14 +212,16 @@ def run(args: argparse.Namespace) -> int:
             return 1
         print(f'seed {seed} ({args.sim_config}): map {map_dir} ({time.perf_counter() - start:.0f}'
               f' s), {len(data.views)} views, {len(queries)} queries', flush=True)
-        truth = landmark_truth(data, load_site(site))
+        site_data = load_site(site)
+        truth = landmark_truth(data, site_data)
         print(f"  landmarks: keypoints with 3D {truth['with_3d']:.1%} (floor plan "
               f"{truth['plan_share']:.1%}); within 0.1 m of the true surface: triangulated "
               f"{truth['triangulated_within_0.1m']:.1%}, floor plan "
               f"{truth['plan_within_0.1m']:.1%}", flush=True)
         for case in cases:
             try:
-                samples, records = localize_case(data, per_case[case], site, queries)
+                samples, records = localize_case(data, per_case[case], site, queries,
+                                                 site_data)
             except (ConfigError, ModelError) as exc:
                 print(f'  {case}: {exc}')
                 return 1
