@@ -260,17 +260,18 @@ def test_hard_site_floorplan_and_rerender(hard_site, layout):
 
 
 def test_hard_site_spaces_and_their_lookalikes(hard_site):
-    """Each destination lies in its space; the look-alike pairs name each other."""
-    site = load_site(hard_site)
-    for d in site.destinations:
-        assert site.space_at(d['x_m'], d['y_m']) == d['space'], d
-    assert site.space_at(-5.0, -5.0) == -1
-    pairs = site.meta['lookalike_rooms']
+    """Each destination lies in its space; the look-alike pairs name each other (bench hard)."""
+    from unav_ros.bench.hard import lookalike_of, space_at
+    meta = load_site(hard_site).meta
+    for d in meta['destinations']:
+        assert space_at(meta, d['x_m'], d['y_m']) == d['space'], d
+    assert space_at(meta, -5.0, -5.0) == -1
+    pairs = meta['lookalike_rooms']
     assert len(pairs) == 2
     for a, b in pairs:
-        assert site.lookalike_of(a) == b and site.lookalike_of(b) == a
-    alone = {s['id'] for s in site.meta['spaces']} - {r for pair in pairs for r in pair}
-    assert all(site.lookalike_of(s) == -1 for s in alone)
+        assert lookalike_of(meta, a) == b and lookalike_of(meta, b) == a
+    alone = {s['id'] for s in meta['spaces']} - {r for pair in pairs for r in pair}
+    assert all(lookalike_of(meta, s) == -1 for s in alone)
 
 
 def test_options_checks_and_command_line():

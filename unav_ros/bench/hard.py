@@ -96,6 +96,23 @@ def case_options(case: str, base: Dict[str, Any], cascade_k: int,
     return options
 
 
+def space_at(site_meta: Dict[str, Any], x_m: float, y_m: float) -> int:
+    """Return the id of the site's space (room or corridor) holding a floor point, -1: none."""
+    for space in site_meta.get('spaces', []):
+        for x0, y0, x1, y1 in space['rects_m']:
+            if x0 <= x_m <= x1 and y0 <= y_m <= y1:
+                return int(space['id'])
+    return -1
+
+
+def lookalike_of(site_meta: Dict[str, Any], space: int) -> int:
+    """Return the space painted like ``space`` (a look-alike room pair), -1 for none."""
+    for a, b in site_meta.get('lookalike_rooms', []):
+        if space in (a, b):
+            return int(b if space == a else a)
+    return -1
+
+
 def failure_kind(reason: str) -> str:
     """Return a failure reason without its numbers: 'not enough matches (best 12, ...)'."""
     return re.sub(r'\s*\(.*\)$', '', reason or '').strip() or 'unknown'
@@ -132,7 +149,8 @@ def localize_case(map_data, options: Dict[str, Any], site: Path,
     Localize every query with one case's options (one warm-up photo first).
 
     With ``site_data`` (:class:`unav_ros.sim.site_dir.Site`) each record says whether
-    the photo was placed in the look-alike twin of its room (``lookalike``).
+    the photo was placed in the look-alike twin of its room (``lookalike``,
+    :func:`space_at`, :func:`lookalike_of`).
     """
     from unav_ros.evaluation.metrics import Sample
     from unav_ros.localization.config import LocalizerConfig
@@ -147,9 +165,9 @@ def localize_case(map_data, options: Dict[str, Any], site: Path,
                         float(row['heading_deg']), res.ok, res.reason, res.x_m, res.y_m,
                         res.heading_deg, timings_ms=res.timings_ms)
         samples.append(sample)
-        lookalike = bool(sample.localized and site_data is not None and site_data.lookalike_of(
-            site_data.space_at(sample.gt_x_m, sample.gt_y_m))
-            == site_data.space_at(sample.x_m, sample.y_m) != -1)
+        lookalike = bool(sample.localized and site_data is not None and lookalike_of(
+            site_data.meta, space_at(site_data.meta, sample.gt_x_m, sample.gt_y_m))
+            == space_at(site_data.meta, sample.x_m, sample.y_m) != -1)
         records.append({'image': row['image'], 'ok': res.ok, 'reason': res.reason,
                         'lookalike': lookalike,
                         'error_m': sample.location_error_m,

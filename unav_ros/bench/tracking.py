@@ -24,6 +24,10 @@ kept across the walks of a building as the node keeps it for its camera) and
 ``focal+prior`` (as ``focal``, and each frame localized with the live tracker's
 prediction as prior, as ``localizer_node`` does). The localization time per frame
 (median, p90) is printed per variant: guided against unguided on the same frames.
+
+``--sim-config hard`` runs the same on the hard building (plain walls, sparse
+panoramas, look-alike rooms; :mod:`unav_ros.sim.options`) with its own default map;
+the walk camera renders without the query photos' lighting changes.
 """
 
 import argparse
@@ -32,7 +36,7 @@ import math
 import os
 from pathlib import Path
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -53,6 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--seeds', type=int, nargs='+', default=[0, 1, 2],
                         help='building seeds')
     parser.add_argument('--size', choices=('small', 'medium'), default='small')
+    parser.add_argument('--sim-config', default='default',
+                        help="synthetic building configuration (default; 'hard': plain walls, "
+                        'sparse panoramas, look-alike rooms, see unav sim --help)')
     parser.add_argument('--walks', type=int, default=10, help='walks in all, spread over '
                         'the seeds')
     parser.add_argument('--rate', type=float, default=2.0, help='frames localized per second '
@@ -126,10 +133,8 @@ def cached_walks(args, seed: int, count: int,
                  variant: str = 'free') -> List[List[Dict[str, Any]]]:
     """Return the fix records of ``count`` walks of building ``seed`` (cached)."""
     from unav_ros.localization import LocalizerConfig
-    from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map
-    from unav_ros.sim import cached_site, load_site
-    site_dir = cached_site(args.cache / 'sim', seed=seed, size=args.size)
-    map_dir = cached_map(site_dir, args.cache / 'maps', **ACCURACY_MAP_OPTIONS)
+    from unav_ros.sim import load_site
+    site_dir, map_dir = site_and_map(args, seed)
     site = load_site(site_dir)
     paths = draw_walks(site.layout, seed, count)
     tag = '' if variant == 'free' else '-' + variant.replace('+', '_')
@@ -171,15 +176,20 @@ def _digest(text: str) -> str:
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
+def site_and_map(args, seed: int) -> Tuple[Path, Path]:
+    """Return building ``seed``'s site (of ``--sim-config``) and its default map (cached)."""
+    from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map
+    from unav_ros.sim import cached_site
+    site_dir = cached_site(args.cache / 'sim', seed=seed, size=args.size,
+                           config=getattr(args, 'sim_config', 'default'))
+    return site_dir, cached_map(site_dir, args.cache / 'maps', **ACCURACY_MAP_OPTIONS)
+
+
 def map_walls(args, seed: int):
     """Return the walls of building ``seed``'s default map."""
     from unav_ros.mapfile import load_map
-    from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map
-    from unav_ros.sim import cached_site
     from unav_ros.tracking import walls_of_map
-    site_dir = cached_site(args.cache / 'sim', seed=seed, size=args.size)
-    map_dir = cached_map(site_dir, args.cache / 'maps', **ACCURACY_MAP_OPTIONS)
-    return walls_of_map(load_map(map_dir, with_features=False))
+    return walls_of_map(load_map(site_and_map(args, seed)[1], with_features=False))
 
 
 # --- tracking and scoring ----------------------------------------------------------------

@@ -95,21 +95,6 @@ class Site:
                 rows.append(out)
         return rows
 
-    def space_at(self, x_m: float, y_m: float) -> int:
-        """Return the id of the space (room or corridor) holding a floor point, -1 for none."""
-        for space in self.meta.get('spaces', []):
-            for x0, y0, x1, y1 in space['rects_m']:
-                if x0 <= x_m <= x1 and y0 <= y_m <= y1:
-                    return int(space['id'])
-        return -1
-
-    def lookalike_of(self, space: int) -> int:
-        """Return the space painted like ``space`` (a look-alike room pair), -1 for none."""
-        for a, b in self.meta.get('lookalike_rooms', []):
-            if space in (a, b):
-                return int(b if space == a else a)
-        return -1
-
     def destination(self, name: str) -> Dict[str, Any]:
         """Return the destination called ``name``."""
         for d in self.destinations:
