@@ -112,18 +112,38 @@ def test_a_precise_fix_moves_the_track_no_further_than_a_walk(after_s, moves):
     """
     A precise fix 3 m from a standing traveller, taken even by a wide gate.
 
-    Half a second later no one has walked there (2 m/s plus a fix sigma: 1.2 m): the
-    track stays. Three seconds later someone could have: the track follows.
+    Half a second later no one has walked there (2 m/s plus a fix sigma: 1.2 m) and
+    no particle is near it: an unexplained fix, an outlier; the track stays. Three
+    seconds later someone could have: the track follows.
     """
     for seed in (0, 1, 2):
         t = Tracker(TrackerConfig(gate_chi2=1000.0, seed=seed))
         walk(t, [0.0] * 8, noise=0.02)                   # standing at the origin until 3.5 s
         pose = t.update(fix(3.5 + after_s, 3.0, 0.0, sigma=0.05))
-        assert pose.event == 'fix'
+        assert pose.event == ('fix' if moves else 'outlier')
+        assert t.counts['unexplained'] == int(not moves)
         if moves:
             assert pose.x_m > 2.0, (seed, pose)
         else:
             assert math.hypot(pose.x_m, pose.y_m) < 0.5, (seed, pose)
+
+
+def test_fixes_no_particle_explains_are_outliers_until_the_track_reaches_them():
+    """
+    Precise fixes 3 m from every particle, each passed by the (wide) gate.
+
+    Weighing at the likelihood floor and injecting within walking reach move nothing,
+    so before they were taken and the track stayed where no fix put it for as long
+    as they came (a hard-building walk: 6 s, the track 4-5 m off). As outliers the
+    track keeps predicting, its cloud grows until it reaches them, and they are taken.
+    """
+    for seed in (0, 1, 2):
+        t = Tracker(TrackerConfig(gate_chi2=1000.0, seed=seed))
+        walk(t, [0.0] * 8, noise=0.02)                   # standing at the origin until 3.5 s
+        poses = [t.update(fix(4.0 + 0.5 * k, 3.0, 0.0, sigma=0.05)) for k in range(6)]
+        events = [p.event for p in poses]
+        assert events[0] == 'outlier' and t.counts['unexplained'] >= 1, (seed, events)
+        assert math.hypot(poses[-1].x_m - 3.0, poses[-1].y_m) < 0.3, (seed, events, poses[-1])
 
 
 def test_fixes_alternating_between_look_alike_places_are_never_believed():

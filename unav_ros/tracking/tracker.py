@@ -31,6 +31,11 @@ wrong answer frame after frame. Hence two safeguards beyond the gate:
   could have walked since the last fix (``max_speed_mps``), so a track cannot jump
   further than a person can walk, however precise the fix claims to be.
 
+A precise fix the gate passes although no particle lies within
+``likelihood_floor_chi2`` of it (a cloud broadened by seconds without a fix, or
+split by a look-alike answer) is an outlier too: weighing and injecting would move
+nothing, and the right fixes that follow would change nothing for seconds.
+
 A PnP fix on few inliers is weak: fewer than ``weak_inlier_share`` of the median
 inliers of the last accepted fixes (relative, so that a sparse map with few
 landmarks per view is judged by its own typical fix). On closed-loop trials
@@ -230,7 +235,8 @@ class Tracker:
         self.log_w = np.zeros(n)
         self.start_weak = False
         self.counts = {'fixes': 0, 'accepted': 0, 'outliers': 0, 'weak_outliers': 0,
-                       'starts': 0, 'relocalized': 0, 'dropped': 0, 'blocked_moves': 0}
+                       'unexplained': 0, 'starts': 0, 'relocalized': 0, 'dropped': 0,
+                       'blocked_moves': 0}
 
     # --- public ----------------------------------------------------------------------------
 
@@ -249,7 +255,11 @@ class Tracker:
             return self._start(fix, TENTATIVE if cfg.confirm_fixes > 1 else TRACKING, 'start')
         d2 = self._gate_distance(fix)
         weak = self._weak(fix)
-        if d2 <= (cfg.weak_gate_chi2 if weak else cfg.gate_chi2):
+        inside = d2 <= (cfg.weak_gate_chi2 if weak else cfg.gate_chi2)
+        if inside and not weak and self._unexplained(fix):
+            inside = False   # the gate passed a broad cloud, but no particle is near the fix
+            self.counts['unexplained'] += 1
+        if inside:
             self._inject(fix, before, walked_s)
             self._weigh(fix)
             if not weak:
@@ -425,6 +435,24 @@ class Tracker:
         if not share or fix.inliers is None or len(self.inlier_history) < MIN_INLIER_HISTORY:
             return False
         return fix.inliers < share * float(np.median(self.inlier_history))
+
+    def _unexplained(self, fix: Fix) -> bool:
+        """
+        Tell whether a precise fix lies beyond ``likelihood_floor_chi2`` of every particle.
+
+        A broad or split cloud (seconds without a fix, then a look-alike answer) passes
+        the gate for a fix metres from every particle; weighing at the likelihood floor
+        and injecting within walking reach then move nothing, and the right fixes that
+        follow change nothing for seconds (a hard-building walk: four fixes 0.2-0.7 m
+        from the truth, the track 4-5 m off). Such a fix is an outlier: agreeing ones
+        re-localize the track as any outliers do.
+        """
+        if self._vague(fix):
+            return False
+        cov, _ = self._floored(fix)
+        d = self.xy - fix.xy
+        m2 = np.einsum('ni,ij,nj->n', d, np.linalg.inv(cov), d)
+        return bool(m2.min() >= self.config.likelihood_floor_chi2)
 
     def _vague(self, fix: Fix) -> bool:
         """Tell whether a fix is broader than ``inject_max_sigma_m`` (after the floor)."""
