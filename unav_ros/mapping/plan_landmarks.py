@@ -18,8 +18,9 @@ a whole, or, in a view with fewer than ``min_checked`` of them (a room mapped
 from one panorama has none), if the whole map's do.
 
 The floor is a plane too (``planes``): its height comes from the map's
-triangulated landmarks (:func:`fit_plane`: the height that most of the rays
-meeting it see their landmarks at; none when no height convinces) or is given
+triangulated landmarks (:func:`fit_plane`: the height that the largest share
+of the rays meeting it see their landmarks at, a clear peak; none when no
+height stands out) or is given
 (``floor_m``, from the mapping camera's height). The ceiling is used only when
 its height is given (``ceiling_m``, or ``ceiling_over_floor_m`` above the
 floor): fitted, it is fooled by the signs and
@@ -158,30 +159,39 @@ def plane_rays(keypoints, ids_all, xyz_all, poses, intrinsics, walls, unit_m, up
 
 
 def fit_plane(obs: PlaneRays, heights_m: np.ndarray, tol_m: float = 0.1,
-              max_depth_m: float = 8.0, wall_clear_m: float = 0.5, min_rays: int = 50,
-              min_share: float = 0.5) -> Optional[float]:
+              max_depth_m: float = 15.0, wall_clear_m: float = 0.5, min_rays: int = 50,
+              min_share: float = 0.25, contrast: float = 3.0,
+              min_agreeing: int = 30) -> Optional[float]:
     """
     Return the height among ``heights_m`` that the largest share of rays agrees with, or None.
 
     For a candidate height, the rays that meet its plane at least ``wall_clear_m``
     before any wall of the plan (within ``max_depth_m``; nearer a wall, the wall's own
     landmarks sit at any height) should see landmarks at that height (within
-    ``tol_m``). The height with the largest share of agreeing rays wins, if at least
-    ``min_rays`` rays meet it and ``min_share`` of them agree (the true floor of the
-    synthetic maps: 53-64 %; any other height: under 40 %).
+    ``tol_m``). The height with the largest share of agreeing rays wins if at least
+    ``min_rays`` rays meet it, ``min_agreeing`` of them agree, and its share is at
+    least ``min_share`` and ``contrast`` times the median share of the candidates: a
+    floor is a peak. The
+    true floor of the synthetic maps: 31-64 % against 2-9 % elsewhere; landmarks
+    spread over all heights convince no height.
     """
-    best, best_share, best_near = None, min_share, None
+    shares, nears = [], []
     for height in np.asarray(heights_m, np.float64):
         with np.errstate(divide='ignore', invalid='ignore'):
             depth = (height - obs.camera_m) / obs.climb_m
         first = (depth > 0) & (depth < obs.wall_m - wall_clear_m) & (depth <= max_depth_m)
         n = int(first.sum())
         near = first & (np.abs(obs.landmark_m - height) <= tol_m)
-        if n >= min_rays and near.sum() >= best_share * n:
-            best, best_share, best_near = float(height), near.sum() / n, near
-    if best is None:
+        shares.append(near.sum() / n if n >= min_rays else np.nan)
+        nears.append(near)
+    shares = np.asarray(shares, np.float64)
+    enough = np.isfinite(shares) & (np.array([n.sum() for n in nears]) >= min_agreeing)
+    if not enough.any():
         return None
-    return float(np.median(obs.landmark_m[best_near]))   # the agreeing landmarks' height
+    k = int(np.argmax(np.where(enough, shares, -1.0)))
+    if shares[k] < max(min_share, contrast * float(np.nanmedian(shares))):
+        return None
+    return float(np.median(obs.landmark_m[nears[k]]))   # the agreeing landmarks' height
 
 
 FLOOR_SEARCH_M = np.arange(-2.5, -0.9 + 1e-9, 0.05)    # below the cameras
