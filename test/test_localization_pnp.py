@@ -88,27 +88,20 @@ def test_heading_from_bearings_corrects_the_reference_heading():
     assert heading_from_bearings(90.0, np.zeros((0, 2)), f_q, 0, ref[:0], f_ref, 0) == 90.0
 
 
-def test_an_implausible_focal_is_replaced_by_the_best_of_a_fixed_focal_sweep():
+def test_focal_outside_the_fov_range_is_replaced_by_the_initial_guess():
     """
-    A field of view outside the plausible range makes PnP sweep fixed focal lengths.
+    A field of view outside the plausible range makes PnP re-run with the focal fixed.
 
-    The true camera has a 100 deg FOV; with a range that excludes it the sweep takes
-    the in-range field of view nearest the truth (90 deg: most inliers), whose pose
-    is far better than one at the initial 65 deg guess; with the default range the
-    true focal is found.
+    The true camera has a 100 deg FOV; with a range that excludes it the pose is
+    estimated again at the initial 65 deg focal (so that focal is reported), and with
+    the default range the true focal is found.
     """
-    p2, p3, pose, f = synthetic_view(100.0, seed=5)
+    p2, p3, pose, f = synthetic_view(100.0, outliers=0.0, seed=5)
     initial = focal_from_fov(640, 65.0)
     free = estimate_pose(p2, p3, (640, 360), initial)
     assert free.ok and abs(free.focal_px - f) / f < 0.01
-    swept = estimate_pose(p2, p3, (640, 360), initial, fov_range_deg=(30.0, 90.0))
-    assert swept.ok and swept.focal_source == 'fallback'
-    assert swept.focal_px == pytest.approx(focal_from_fov(640, 90.0))
-    guess = estimate_pose(p2, p3, (640, 360), initial, min_inliers=10, known_focal_px=initial)
-    assert guess.ok and swept.num_inliers > guess.num_inliers
-
-    def error(res):
-        return np.linalg.norm(res.cam_to_world[:, 3] - pose[:, 3])
-    assert error(swept) < 0.25 * error(guess)
+    fixed = estimate_pose(p2, p3, (640, 360), initial, max_error_px=40.0,
+                          fov_range_deg=(30.0, 90.0))
+    assert fixed.ok and fixed.focal_px == pytest.approx(initial)
     # a wrong fixed focal cannot explain the points as well as the true one does
-    assert swept.num_inliers <= free.num_inliers
+    assert fixed.num_inliers <= free.num_inliers

@@ -19,8 +19,6 @@ LOG = logging.getLogger(__name__)
 
 MIN_CORRESPONDENCES = 6
 FOV_RANGE_DEG = (30.0, 130.0)
-# the fields of view tried, with the focal length fixed, when the free one is implausible
-SWEEP_FOVS_DEG = tuple(range(45, 106, 5))
 
 
 @dataclass
@@ -33,8 +31,8 @@ class PnPResult:
     3x3 covariance of ``c`` (map units squared) or None; ``inliers`` is a mask over the
     correspondences; ``reason`` says why ``ok`` is False. ``focal_source`` says where
     the focal length came from: 'estimated' (free, by PnP), 'fallback' (the free one
-    gave an implausible field of view; the one of the fixed-focal sweep with most
-    inliers was used) or 'known' (calibrated PnP with a given focal length).
+    gave an implausible field of view and the initial guess was used) or 'known'
+    (calibrated PnP with a given focal length).
     """
 
     ok: bool
@@ -127,44 +125,19 @@ def estimate_pose(points2d: np.ndarray, points3d: np.ndarray, image_size: Tuple[
 def _pose_with_fov_check(p2: np.ndarray, p3: np.ndarray, image_size: Tuple[int, int],
                          initial_focal_px: float, max_error_px: float,
                          fov_range_deg: Tuple[float, float], seed: int) -> PnPResult:
-    """One LO-RANSAC run with the focal free; a fixed-focal sweep when its FOV is implausible."""
+    """One LO-RANSAC run with the focal free; again with it fixed when its FOV is implausible."""
     w, _ = image_size
     result = _absolute_pose(p2, p3, image_size, initial_focal_px, max_error_px, True, seed)
     result.focal_source = 'estimated' if result.ok else ''
     if result.ok:
         fov = np.degrees(2.0 * np.arctan(w / (2.0 * result.focal_px)))
         if not fov_range_deg[0] <= fov <= fov_range_deg[1]:
-            LOG.debug('focal %.0f px (fov %.0f deg) outside %s: sweeping fixed focal lengths',
-                      result.focal_px, fov, fov_range_deg)
-            result = _focal_sweep(p2, p3, image_size, initial_focal_px, max_error_px,
-                                  fov_range_deg, seed)
+            LOG.debug('focal %.0f px (fov %.0f deg) outside %s: fixing it at %.0f px',
+                      result.focal_px, fov, fov_range_deg, initial_focal_px)
+            result = _absolute_pose(p2, p3, image_size, initial_focal_px, max_error_px, False,
+                                    seed)
             result.focal_source = 'fallback' if result.ok else ''
     return result
-
-
-def _focal_sweep(p2: np.ndarray, p3: np.ndarray, image_size: Tuple[int, int],
-                 initial_focal_px: float, max_error_px: float,
-                 fov_range_deg: Tuple[float, float], seed: int) -> PnPResult:
-    """
-    Return the calibrated pose with most inliers over the ``SWEEP_FOVS_DEG`` focal lengths.
-
-    Ties go to the focal length nearest ``initial_focal_px``. Where the free focal length
-    is implausible (most points on one wall), a fixed guess is metres off when the
-    camera's field of view is far from it; the inlier count still prefers the right
-    field of view wherever the points are not all on one plane. Hard synthetic building
-    (30 photos, fields of view 50-90 deg): q00_1 0.53 -> 0.11 m, q05_0 0.89 -> 0.31 m;
-    with the points on one plane every focal length ties and the guess stays.
-    """
-    w, _ = image_size
-    fovs = [f for f in SWEEP_FOVS_DEG if fov_range_deg[0] <= f <= fov_range_deg[1]]
-    focals = [w / (2.0 * np.tan(np.radians(f) / 2.0)) for f in fovs] or [initial_focal_px]
-    best = None
-    for focal in sorted(focals, key=lambda f: abs(f - initial_focal_px)):
-        trial = _absolute_pose(p2, p3, image_size, focal, max_error_px, False, seed)
-        if trial.ok and (best is None or trial.num_inliers > best.num_inliers):
-            best = trial
-    return best if best is not None else PnPResult(False, 'no consistent camera pose (PnP '
-                                                          'failed)')
 
 
 def _absolute_pose(p2: np.ndarray, p3: np.ndarray, image_size: Tuple[int, int],
