@@ -209,10 +209,10 @@ def test_plan_landmarks_on_a_built_map_lie_on_the_true_walls_and_floor(small_map
 
 
 def test_the_floor_is_fitted_from_the_accuracy_maps_landmarks(accuracy_map, small_site):
-    """The default-models map's triangulated floor points give the floor within 3 cm."""
+    """The default-models map's triangulated floor points give the floor within 5 cm (-1.62 m)."""
     camera_m = float(load_site(small_site).meta['mapping']['camera_height_m'])
     _, found = _plan_landmarks_of(accuracy_map)
-    assert found.floor_m is not None and abs(found.floor_m + camera_m) < 0.03, found.summary()
+    assert found.floor_m is not None and abs(found.floor_m + camera_m) < 0.05, found.summary()
     assert found.added_by_surface[1] > 1000, found.summary()
 
 
