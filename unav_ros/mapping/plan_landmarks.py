@@ -153,9 +153,9 @@ def plane_rays(keypoints, ids_all, xyz_all, poses, intrinsics, walls, unit_m, up
         h = (float(c @ up) - base) * unit_m
         parts.append((np.full(len(rays), h), rays @ up, wall,
                       (xyz_all[ids[tri]] @ up - base) * unit_m))
-    cat = [np.concatenate(x) if parts else np.zeros(0) for x in zip(*parts)] or \
-        [np.zeros(0)] * 4
-    return PlaneRays(*cat)
+    if not parts:
+        return PlaneRays(*[np.zeros(0)] * 4)
+    return PlaneRays(*[np.concatenate(x) for x in zip(*parts)])
 
 
 def fit_plane(obs: PlaneRays, heights_m: np.ndarray, tol_m: float = 0.1,
@@ -171,9 +171,8 @@ def fit_plane(obs: PlaneRays, heights_m: np.ndarray, tol_m: float = 0.1,
     ``tol_m``). The height with the largest share of agreeing rays wins if at least
     ``min_rays`` rays meet it, ``min_agreeing`` of them agree, and its share is at
     least ``min_share`` and ``contrast`` times the median share of the candidates: a
-    floor is a peak. The
-    true floor of the synthetic maps: 31-64 % against 2-9 % elsewhere; landmarks
-    spread over all heights convince no height.
+    floor is a peak. The true floor of the synthetic maps: 31-64 % against 2-9 %
+    elsewhere; landmarks spread over all heights convince no height.
     """
     shares, nears = [], []
     for height in np.asarray(heights_m, np.float64):
@@ -252,12 +251,11 @@ def _view_evidence(kps, ids, pose, intrinsics, walls, unit_m, xyz_all, band_m, d
     if planes is not None:
         # on the floor or the ceiling, a landmark agrees when it is at the plane's height
         # (depth along a grazing ray is too loose a test: 5 cm of height is 3 % of depth)
-        lm_rise = ((xyz_all[ids[tri]] - c) @ up) * unit_m
+        lm_height = (xyz_all[ids[tri]] @ up - base) * unit_m   # over the cameras' median
         for code, plane_m in ((2, floor_m), (3, ceiling_m)):
             on = surface[tri] == code
             if plane_m is not None and on.any():
-                h = (float(c @ up) - base) * unit_m
-                agrees[on] = np.abs(lm_rise[on] + h - plane_m) <= plane_tol_m
+                agrees[on] = np.abs(lm_height[on] - plane_m) <= plane_tol_m
     return points, in_band, tri, checked, agrees, surface
 
 
@@ -298,13 +296,11 @@ def plan_landmarks(keypoints: Sequence[np.ndarray], landmark_ids: Sequence[np.nd
     else:
         floor_m = ceiling_m = None
 
-    def evidence_for(floor, ceiling):
-        plane_args = (None if floor is None and ceiling is None else
-                      (up, base, floor, ceiling, plane_max_depth_m))
-        return [_view_evidence(kps, ids, poses[v], intrinsics[v], walls, unit_m, xyz_all,
+    plane_args = (None if floor_m is None and ceiling_m is None else
+                  (up, base, floor_m, ceiling_m, plane_max_depth_m))
+    evidence = [_view_evidence(kps, ids, poses[v], intrinsics[v], walls, unit_m, xyz_all,
                                band_m, depth_tol, depth_tol_m, plane_args)
                 for v, (kps, ids) in enumerate(zip(keypoints, ids_all))]
-    evidence = evidence_for(floor_m, ceiling_m)
     checked_n = sum(int(e[3].sum()) for e in evidence)
     agree_n = sum(int(e[4].sum()) for e in evidence)
     map_ok = checked_n >= min_checked and agree_n >= min_agreement * checked_n

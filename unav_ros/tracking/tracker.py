@@ -449,10 +449,13 @@ class Tracker:
         """
         if self._vague(fix):
             return False
+        return bool(self._position_m2(fix).min() >= self.config.likelihood_floor_chi2)
+
+    def _position_m2(self, fix: Fix) -> np.ndarray:
+        """Return each particle's squared Mahalanobis distance to the fix's position."""
         cov, _ = self._floored(fix)
         d = self.xy - fix.xy
-        m2 = np.einsum('ni,ij,nj->n', d, np.linalg.inv(cov), d)
-        return bool(m2.min() >= self.config.likelihood_floor_chi2)
+        return np.einsum('ni,ij,nj->n', d, np.linalg.inv(cov), d)
 
     def _vague(self, fix: Fix) -> bool:
         """Tell whether a fix is broader than ``inject_max_sigma_m`` (after the floor)."""
@@ -460,10 +463,8 @@ class Tracker:
         return bool(np.linalg.eigvalsh(cov)[-1] > self.config.inject_max_sigma_m ** 2)
 
     def _weigh(self, fix: Fix) -> None:
-        cov, sigma_yaw = self._floored(fix)
-        d = self.xy - fix.xy
-        m2 = np.einsum('ni,ij,nj->n', d, np.linalg.inv(cov), d)
-        m2 += _wrap(self.yaw - fix.yaw) ** 2 / sigma_yaw ** 2
+        _, sigma_yaw = self._floored(fix)
+        m2 = self._position_m2(fix) + _wrap(self.yaw - fix.yaw) ** 2 / sigma_yaw ** 2
         self.log_w = self.log_w - 0.5 * np.minimum(m2, self.config.likelihood_floor_chi2)
         self.log_w -= self.log_w.max()
         w = self._weights()
