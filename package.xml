@@ -40,6 +40,7 @@
   <exec_depend>python3-pil</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-pocketsphinx-pip</exec_depend>
   <exec_depend>python3-onnxruntime-pip</exec_depend>

@@ -52,14 +52,14 @@ def small_map(small_site, tmp_path_factory) -> Path:
     """
     Return the map directory of ``small_site``, built once per session.
 
-    Built with ``unav_ros.mapping.sim_maps.TEST_MAP_OPTIONS`` (TUM poses, ORB, 6 views
+    Built with preset ``quick`` (``unav_ros.mapping.presets``: TUM poses, ORB, 6 views
     per panorama); reused across runs from ``$UNAV_MAP_CACHE`` when that is set (keyed
     by site, options and code version).
     """
     import os
-    from unav_ros.mapping.sim_maps import cached_map, TEST_MAP_OPTIONS
+    from unav_ros.mapping.sim_maps import cached_map
     root = os.environ.get('UNAV_MAP_CACHE') or tmp_path_factory.mktemp('maps')
-    return cached_map(small_site, root, **TEST_MAP_OPTIONS)
+    return cached_map(small_site, root, 'quick')
 
 
 @pytest.fixture(scope='session')
@@ -67,19 +67,19 @@ def accuracy_map(small_site, tmp_path_factory) -> Path:
     """
     Return the default-models map of ``small_site`` (the localization accuracy map).
 
-    Built with ``unav_ros.mapping.sim_maps.ACCURACY_MAP_OPTIONS`` (XFeat, LighterGlue
-    landmarks, a view every 30 degrees); about 13 minutes on two cores, once per
-    session, reused from ``$UNAV_MAP_CACHE`` when that is set.
+    Built with preset ``default`` (``unav_ros.mapping.presets``: XFeat, a view every
+    30 degrees, co-visible pairs, guided matching); a few minutes on two cores, once
+    per session, reused from ``$UNAV_MAP_CACHE`` when that is set.
     """
     import os
     import torch
-    from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map
+    from unav_ros.mapping.sim_maps import cached_map
     from unav_ros.models.torch_setup import available_cpus
     root = os.environ.get('UNAV_MAP_CACHE') or tmp_path_factory.mktemp('maps')
     # earlier tests' localizers set torch to one thread (process-wide); build with all CPUs
     threads = torch.get_num_threads()
     torch.set_num_threads(available_cpus())
     try:
-        return cached_map(small_site, root, **ACCURACY_MAP_OPTIONS)
+        return cached_map(small_site, root, 'default')
     finally:
         torch.set_num_threads(threads)

@@ -15,7 +15,7 @@ from unav_ros.evaluation.density import build_density_map
 from unav_ros.evaluation.tables import p_statistic
 from unav_ros.localization import LocalizerConfig
 from unav_ros.mapfile import load_map
-from unav_ros.mapping.sim_maps import TEST_MAP_OPTIONS
+from unav_ros.mapping.presets import preset_options
 
 ALPHAS = [1, 8, 16]
 BETAS = [1, 2, 3]
@@ -27,7 +27,7 @@ def density(small_site, small_map, tmp_path_factory):
     """Run Tables 2 and 3 on 3 test points (one image each), maps cached beside small_map."""
     out = tmp_path_factory.mktemp('density')
     result = run_density(small_site, ALPHAS, BETAS, out_dir=out, map_root=small_map.parent,
-                         map_options=TEST_MAP_OPTIONS, config=FAST, max_points=3,
+                         map_options=preset_options('quick'), config=FAST, max_points=3,
                          per_point=1, grid=False)
     return result, out
 
@@ -37,7 +37,7 @@ def grid(density, small_site, small_map, tmp_path_factory):
     """Run the (alpha, beta) grid 1, 16 x 1, 3 for Table 4 (three of its maps are built)."""
     out = tmp_path_factory.mktemp('density_grid')
     return run_density(small_site, [1, 16], [1, 3], out_dir=out, map_root=small_map.parent,
-                       map_options=TEST_MAP_OPTIONS, config=FAST, max_points=3,
+                       map_options=preset_options('quick'), config=FAST, max_points=3,
                        per_point=1), out
 
 
@@ -56,7 +56,8 @@ def test_maps_are_thinned_by_alpha_and_beta(density, grid, small_map, small_site
         # every beta-th view of a frame (6 per frame in the test options, a few ORB drops)
         assert len(views) / len(kept) == pytest.approx(per_frame / b, rel=0.2)
     assert grid[0].maps[(16, 1)] == result.maps[(16, 1)]  # built once, then reused
-    assert str(build_density_map(small_site, 1, 2, small_map.parent, TEST_MAP_OPTIONS)) == \
+    assert str(build_density_map(small_site, 1, 2, small_map.parent,
+                                 preset_options('quick'))) == \
         result.maps[(1, 2)]
 
 

@@ -47,7 +47,7 @@ def small_intrinsics(meta):
 
 def build_fox_map(map_dir, frames, meta):
     """Map of the given photos: undistorted views, triangulated XFeat, VLAD (no floor plan)."""
-    from unav_ros.mapping.triangulation import triangulate
+    from unav_ros.mapping.triangulation import select_pairs, triangulate
     from unav_ros.models import get_extractor, get_global_descriptor, get_matcher
     K, dist = small_intrinsics(meta)
     size = (round(meta['w'] * SCALE), round(meta['h'] * SCALE))
@@ -60,9 +60,10 @@ def build_fox_map(map_dir, frames, meta):
     intrinsics = np.tile([size[0], size[1], K[0, 0], K[1, 1], K[0, 2], K[1, 2]],
                          (len(frames), 1))
     matcher = get_matcher('mnn')
+    pairs = select_pairs(poses, list(range(len(frames))), neighbours=4, max_angle_deg=60.0)
     tri = triangulate([f.keypoints for f in feats], lambda i: feats[i], poses, intrinsics,
-                      list(range(len(frames))), matcher, neighbours=4, max_angle_deg=60.0,
-                      epipolar_px=2.0, max_reprojection_px=2.0, min_angle_deg=2.0)
+                      pairs, matcher, epipolar_px=2.0, max_reprojection_px=2.0,
+                      min_angle_deg=2.0)
     vlad = get_global_descriptor('vlad', {'num_clusters': 32, 'extractor': 'xfeat',
                                           'extractor_conf': {'max_keypoints': 1024}})
     vlad.fit([f.descriptors for f in feats])

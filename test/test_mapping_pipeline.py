@@ -14,7 +14,8 @@ from unav_ros.geometry import heading_difference_deg
 from unav_ros.mapfile import load_map, read_manifest
 from unav_ros.mapping import build_map, MappingError
 from unav_ros.mapping.boundaries import coverage
-from unav_ros.mapping.sim_maps import map_summary, TEST_MAP_OPTIONS
+from unav_ros.mapping.presets import PRESETS
+from unav_ros.mapping.sim_maps import map_summary
 from unav_ros.mapping.triangulation import reprojection_errors
 from unav_ros.navigation.segments import point_segment_distance, segments_intersect
 
@@ -40,7 +41,7 @@ def test_reference_positions_and_headings_match_the_truth(small_map, site):
     """With TUM poses and 5 clicked frames, views sit within 0.1 m and 1 deg of the truth."""
     meta, truth = site
     m = load_map(small_map, with_features=False)
-    per_frame = round(360.0 / TEST_MAP_OPTIONS['theta_deg'])
+    per_frame = round(360.0 / PRESETS['quick']['theta_deg'])
     err_m, err_deg = [], []
     for name, frame, (x, y), heading in zip(m.views.names, m.views.frames,
                                             m.views.positions_px, m.views.headings_deg):
@@ -57,7 +58,7 @@ def test_views_per_frame_and_filter_counts(small_map, site):
     """Every frame gives 360/theta views, minus those the ORB filter dropped."""
     _, truth = site
     summary = map_summary(small_map)
-    per_frame = round(360.0 / TEST_MAP_OPTIONS['theta_deg'])
+    per_frame = round(360.0 / PRESETS['quick']['theta_deg'])
     assert summary['views']['kept'] + summary['views']['dropped_orb'] == len(truth) * per_frame
     m = load_map(small_map, with_features=False)
     assert len(m.views) == summary['views']['kept']

@@ -94,9 +94,10 @@ def test_triangulated_landmarks_match_the_truth(noise_px):
     poses, frames = _rig()
     points = _points()
     kps, descs = _observe(points, poses, noise_px)
+    pairs = select_pairs(poses, frames, neighbours=3, max_angle_deg=60.0)
     result = triangulate(kps, lambda i: descs[i], poses, np.tile(INTR, (len(poses), 1)),
-                         frames, _IdMatcher(), neighbours=3, max_angle_deg=60.0,
-                         epipolar_px=3.0, max_reprojection_px=3.0, min_angle_deg=1.0)
+                         pairs, _IdMatcher(), epipolar_px=3.0, max_reprojection_px=3.0,
+                         min_angle_deg=1.0)
     assert len(result.landmarks_xyz) > 200
     truth_of = {}
     for v, ids in enumerate(result.landmark_ids):

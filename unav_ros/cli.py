@@ -13,7 +13,7 @@ import importlib
 import json
 import logging
 import sys
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 # name -> (module, one-line help). Add a line here when a tool lands.
 COMMANDS = {
@@ -41,6 +41,17 @@ def json_object_arg(text: str) -> Dict[str, Any]:
     if not isinstance(value, dict):
         raise argparse.ArgumentTypeError('expected a JSON object')
     return value
+
+
+def key_value_arg(item: str) -> Tuple[str, Any]:
+    """Parse ``KEY=VALUE`` (the value as JSON where it parses, else the text); ValueError."""
+    key, sep, raw = item.partition('=')
+    if not sep or not key.strip():
+        raise ValueError(f'{item!r}: expected OPTION=VALUE')
+    try:
+        return key.strip(), json.loads(raw)
+    except json.JSONDecodeError:
+        return key.strip(), raw.strip()
 
 
 def build_parser(load: Optional[str] = None) -> argparse.ArgumentParser:

@@ -39,10 +39,10 @@ from unav_ros.geometry import (FloorPlanFrame, heading_difference_deg, quaternio
 from unav_ros.node_runner import ros_env, start_node
 
 DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'unav_ros'
-# --full-map: the accuracy map (sim_maps.ACCURACY_MAP_OPTIONS: XFeat, LighterGlue
-# landmarks, a view every 30 degrees): 0.055 m median error on the test photos, but about
-# 13 minutes to build on two cores (LighterGlue over 1,502 view pairs), so the quick ORB map
-# (about 2 minutes) stays the demo's default.
+# The demo's map is the package's default pipeline (preset 'default' of
+# unav_ros.mapping.presets: XFeat, a view every 30 degrees, co-visible pairs, guided
+# matching; about 3 minutes to build on two cores, once); --quick-map takes the ORB test
+# map (preset 'quick', seconds to build, much noisier fixes).
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -54,12 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--replay', action='store_true',
                         help='open loop: play the recorded walk into the nodes instead of '
                              'running a closed-loop trial')
-    parser.add_argument('--full-map', action='store_true',
-                        help='with --replay: build the XFeat map (views every 30 deg) instead '
-                             'of the quick ORB map (6 views per panorama); much slower')
     parser.add_argument('--quick-map', action='store_true',
-                        help='closed loop: use the quick ORB map instead of the XFeat map '
-                             '(about 2 min to build instead of 13, much noisier fixes)')
+                        help='use the ORB test map (preset quick: seconds to build, much '
+                             'noisier fixes) instead of the default XFeat map (about 3 min)')
     parser.add_argument('--domain-id', type=int, default=random.randint(1, 100),
                         help='ROS_DOMAIN_ID of the demo graph (discovery stays on localhost)')
 
@@ -73,18 +70,18 @@ def _done(started: float, what: str = 'done') -> None:
     print(f'[demo]   {what} in {time.monotonic() - started:.1f} s', flush=True)
 
 
-def prepare(cache: Path, full_map: bool = False):
+def prepare(cache: Path, quick_map: bool = False):
     """Return ``(site_dir, map_dir, bag)``, building whatever the cache lacks."""
     from unav_ros.bag import images_to_bag
-    from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map, TEST_MAP_OPTIONS
+    from unav_ros.mapping.sim_maps import cached_map
     from unav_ros.sim import cached_site
 
     started = _step('1/3 synthetic building (seed 0, small)')
     site = cached_site(cache / 'sim', seed=0, size='small')
     _done(started, f'{site}')
-    options = ACCURACY_MAP_OPTIONS if full_map else TEST_MAP_OPTIONS
-    started = _step(f'2/3 map of the building ({options})')
-    map_dir = cached_map(site, cache / 'maps', **options)
+    preset = 'quick' if quick_map else 'default'
+    started = _step(f'2/3 map of the building (preset {preset})')
+    map_dir = cached_map(site, cache / 'maps', preset)
     _done(started, f'{map_dir}')
     meta = json.loads((site / 'site.json').read_text())
     bag = cache / 'bags' / f'{site.name}-walk'
@@ -170,7 +167,7 @@ def run_replay(args: argparse.Namespace) -> int:
     from unav_ros.ros.client import RosClient
 
     cache = args.cache.expanduser()
-    site, map_dir, bag = prepare(cache, args.full_map)
+    site, map_dir, bag = prepare(cache, args.quick_map)
     goal = json.loads((site / 'site.json').read_text())['walk']['goal']
     out = args.out or cache / 'demo_runs' / time.strftime('%Y%m%d-%H%M%S')
     out.mkdir(parents=True, exist_ok=True)

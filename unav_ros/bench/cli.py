@@ -32,6 +32,9 @@ BENCHMARKS = {
     'hard': ('unav_ros.bench.hard',
              'cheap, cascade and learned matching on the hard synthetic building (issue 22): '
              'success, error, pose shares, time per photo'),
+    'mapping': ('unav_ros.bench.mapping',
+                'map build time per stage, peak memory, landmarks per view and localization '
+                'accuracy of each preset on synthetic sites'),
     'voice': ('unav_ros.voice.bench', 'voice command accuracy and latency per utterance'),
 }
 

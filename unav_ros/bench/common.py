@@ -67,13 +67,15 @@ def format_table(rows: List[Dict[str, object]], columns: List[str]) -> str:
 
 
 def add_site_arguments(parser) -> None:
-    """Add the synthetic-building arguments: ``--seeds``, ``--size``, ``--cache``, ``--quick``."""
+    """Add the synthetic-building arguments: ``--seeds``, ``--size``, ``--cache``, ``--preset``."""
     parser.add_argument('--seeds', default='0', help='generator seeds, comma-separated (0)')
     parser.add_argument('--size', default='small', help='site size (small)')
     parser.add_argument('--cache', default=str(Path.home() / '.cache' / 'unav_ros' / 'bench'),
                         help='where sites and maps are built once (default %(default)s)')
-    parser.add_argument('--quick', action='store_true',
-                        help='the ORB test map instead of the default-models accuracy map')
+    parser.add_argument('--preset', default='default', choices=('quick', 'default', 'accurate'),
+                        help='map build preset (unav map build --preset; default %(default)s)')
+    parser.add_argument('--quick', dest='preset', action='store_const', const='quick',
+                        help='the same as --preset quick (the ORB test map)')
 
 
 def parse_seeds(text) -> List[int]:

@@ -186,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
     cache = Path(args.cache).expanduser()
     report = []
     for seed in seeds:
-        site, map_dir, _ = build_site_and_map(cache, seed, args.size, args.quick)
+        site, map_dir, _ = build_site_and_map(cache, seed, args.size, args.preset)
         data = load_map(map_dir, with_features=True)
 
         def factory(options: Dict[str, Any]) -> Localizer:

@@ -4,7 +4,7 @@
 For each seed (``--seeds``, default 0) the site of ``--sim-config`` (default 'hard':
 plain walls, furniture, lighting changes, sparse panoramas, look-alike rooms; see
 :mod:`unav_ros.sim.options`) and its default-models map (XFeat, LighterGlue landmarks,
-a view every 30 degrees; ``unav_ros.mapping.sim_maps.ACCURACY_MAP_OPTIONS``) are built
+a view every 30 degrees; preset ``default`` of ``unav_ros.mapping.presets``) are built
 once under ``--cache`` (``--map`` names ready maps instead, one per seed), and the
 site's query photos are localized on that one map with each matching case
 (``--cases``):
@@ -183,13 +183,13 @@ def localize_case(map_data, options: Dict[str, Any], site: Path,
 def site_and_map(cache: Path, seed: int, size: str, sim_config: str,
                  site_dir: Optional[str], map_dir: Optional[str]) -> Tuple[Path, Path]:
     """Return the site and its default-models map (cached, or the given ones)."""
-    from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map
+    from unav_ros.mapping.sim_maps import cached_map
     from unav_ros.sim import cached_site
     site = (Path(site_dir) if site_dir else
             cached_site(cache / 'sim', seed=seed, size=size, config=sim_config))
     if map_dir:
         return site, Path(map_dir)
-    return site, cached_map(site, cache / 'maps', **ACCURACY_MAP_OPTIONS)
+    return site, cached_map(site, cache / 'maps', 'default')
 
 
 def run(args: argparse.Namespace) -> int:

@@ -33,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from unav_ros.demo import DEFAULT_CACHE
     parser.add_argument('--cache', type=Path, default=DEFAULT_CACHE,
                         help='cache of the synthetic building, map and bag (as unav demo)')
-    parser.add_argument('--full-map', action='store_true', help='use the XFeat map (as unav demo)')
+    parser.add_argument('--quick-map', action='store_true',
+                        help='the ORB test map instead of the default XFeat map (as unav demo)')
     parser.add_argument('--runs', type=int, default=1, help='passes over the walk')
     parser.add_argument('--out', type=Path, default=None, help='logs folder')
     parser.add_argument('--domain-id', type=int, default=random.randint(1, 100))
@@ -99,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     from unav_ros.node_runner import ros_env, start_node
     from unav_ros.ros.client import RosClient
 
-    site, map_dir, _ = prepare(args.cache.expanduser(), args.full_map)
+    site, map_dir, _ = prepare(args.cache.expanduser(), args.quick_map)
     goal = json.loads((site / 'site.json').read_text())['walk']['goal']
     out = args.out or Path(args.cache).expanduser() / 'bench_runtime'
     params = Path(get_package_share_directory('unav_ros')) / 'config' / 'backpack.yaml'

@@ -2,10 +2,10 @@
 ``unav bench synthetic``: accuracy on synthetic buildings, and its spread under perturbations.
 
 For each seed of the generator (``--seeds``), the site and its map are built once
-into ``--cache`` (the test suite's accuracy map by default: XFeat, LighterGlue
-landmarks, a view every 30 degrees; ``--quick`` for the ORB test map), then the
-site's query photos are localized under each perturbation a different machine or run
-could bring (``--perturbations``):
+into ``--cache`` (the test suite's accuracy map by default, preset ``default``;
+``--preset`` names another, ``--quick`` is the ORB test map), then the site's
+query photos are localized under each perturbation a different machine or run could
+bring (``--perturbations``):
 
 * ``base``: the options as given (``--set``);
 * ``threadsN``: the extractor on N torch threads;
@@ -131,15 +131,14 @@ def row_figures(samples: Sequence[Sample]) -> Dict[str, Any]:
     return fig
 
 
-def build_site_and_map(cache: Path, seed: int, size: str, quick: bool,
+def build_site_and_map(cache: Path, seed: int, size: str, preset: str,
                        fresh: Optional[Path] = None) -> Tuple[Path, Path, float]:
     """Return (site, map, build seconds): cached, or built anew into ``fresh``."""
-    from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map, TEST_MAP_OPTIONS
+    from unav_ros.mapping.sim_maps import cached_map
     from unav_ros.sim import cached_site
     site = cached_site(cache / 'sim', seed=seed, size=size)
-    options = TEST_MAP_OPTIONS if quick else ACCURACY_MAP_OPTIONS
     start = time.perf_counter()
-    map_dir = cached_map(site, fresh if fresh is not None else cache / 'maps', **options)
+    map_dir = cached_map(site, fresh if fresh is not None else cache / 'maps', preset)
     return site, map_dir, time.perf_counter() - start
 
 
@@ -195,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
     cache = Path(args.cache).expanduser()
     rows, failed = [], False
     for seed in seeds:
-        site, map_dir, seconds = build_site_and_map(cache, seed, args.size, args.quick)
+        site, map_dir, seconds = build_site_and_map(cache, seed, args.size, args.preset)
         queries = read_queries(site)[:args.limit or None]
         print(f'seed {seed}: map {map_dir} ({seconds:.0f} s), {len(queries)} queries',
               flush=True)
@@ -208,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
             target = map_dir
             if kind == 'rebuilt':
                 tmp = Path(tempfile.mkdtemp(prefix='unav-rebuild-'))
-                _, target, build_s = build_site_and_map(cache, seed, args.size, args.quick, tmp)
+                _, target, build_s = build_site_and_map(cache, seed, args.size, args.preset, tmp)
                 diffs = compare_maps(map_dir, target)
                 print(f'  rebuilt in {build_s:.0f} s: '
                       f'{"identical map" if not diffs else "; ".join(diffs)}', flush=True)

@@ -178,11 +178,11 @@ def _digest(text: str) -> str:
 
 def site_and_map(args, seed: int) -> Tuple[Path, Path]:
     """Return building ``seed``'s site (of ``--sim-config``) and its default map (cached)."""
-    from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map
+    from unav_ros.mapping.sim_maps import cached_map
     from unav_ros.sim import cached_site
     site_dir = cached_site(args.cache / 'sim', seed=seed, size=args.size,
                            config=getattr(args, 'sim_config', 'default'))
-    return site_dir, cached_map(site_dir, args.cache / 'maps', **ACCURACY_MAP_OPTIONS)
+    return site_dir, cached_map(site_dir, args.cache / 'maps', 'default')
 
 
 def map_walls(args, seed: int):

@@ -19,6 +19,7 @@ from unav_ros.evaluation.errors import EvalError
 from unav_ros.evaluation.tables import DEFAULT_TOLERANCE_DEG, DEFAULT_TOLERANCE_M
 from unav_ros.localization.cli import config_from_args
 from unav_ros.localization.config import ConfigError
+from unav_ros.progress import StageProgress
 
 
 def _rates(text: str) -> List[int]:
@@ -90,10 +91,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _progress(done: int, total) -> None:
-    if sys.stderr.isatty() or done == total or done % 10 == 0:
-        end = '\n' if done == total or not sys.stderr.isatty() else ''
-        sys.stderr.write(f'\rlocalized {done}/{total or "?"}{end}')
-        sys.stderr.flush()
+    _PROGRESS('localized', done, total or 0)
+
+
+_PROGRESS = StageProgress(unit='photo')
 
 
 def run(args: argparse.Namespace) -> int:
@@ -134,8 +135,8 @@ def _run_density(args: argparse.Namespace) -> int:
     from unav_ros.evaluation.density import run_density
     options = {}
     if args.quick:
-        from unav_ros.mapping.sim_maps import TEST_MAP_OPTIONS
-        options.update(TEST_MAP_OPTIONS)
+        from unav_ros.mapping.presets import preset_options
+        options.update(preset_options('quick'))
     options.update(args.map_options)
     result = run_density(args.map_inputs, args.alpha, args.beta, args.density_queries,
                          args.density_out, map_root=args.maps, map_options=options,

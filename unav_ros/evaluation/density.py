@@ -40,6 +40,7 @@ from unav_ros.fileio import atomic_write_text
 from unav_ros.localization import LocalizerConfig
 from unav_ros.mapfile import MapError, read_manifest
 from unav_ros.models import ModelError
+from unav_ros.progress import StageProgress
 
 LOG = logging.getLogger(__name__)
 PathLike = Union[str, Path]
@@ -146,7 +147,8 @@ def _build_into(entry: Path, make_config: Callable[[Path], Any]) -> None:
     try:
         config = make_config(tmp / 'map')
         config.destinations = None
-        build_map(config)
+        config.cache = False   # built once into its cache entry; the work cache would be lost
+        build_map(config, StageProgress(write=lambda line: LOG.info('%s: %s', entry.name, line)))
         try:
             os.replace(tmp / 'map', entry)
         except OSError:

@@ -6,6 +6,7 @@ import logging
 from pathlib import Path
 from typing import Any, Dict, List
 
+from unav_ros.cli import key_value_arg
 from unav_ros.localization.config import ConfigError, LocalizerConfig
 from unav_ros.localization.localizer import Localizer
 from unav_ros.mapfile import MapError
@@ -41,13 +42,11 @@ def config_from_args(args: argparse.Namespace) -> LocalizerConfig:
     """Build a LocalizerConfig from --set and the shortcut options."""
     values: Dict[str, Any] = {}
     for item in args.set:
-        key, sep, raw = item.partition('=')
-        if not sep:
-            raise ConfigError(f'--set {item!r}: expected OPTION=VALUE')
         try:
-            values[key.strip()] = json.loads(raw)
-        except json.JSONDecodeError:
-            values[key.strip()] = raw
+            key, value = key_value_arg(item)
+        except ValueError as exc:
+            raise ConfigError(f'--set {exc}') from None
+        values[key] = value
     for key in ('top_k', 'k_max', 'position_rule'):
         if getattr(args, key, None) is not None:
             values[key] = getattr(args, key)

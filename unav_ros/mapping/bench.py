@@ -16,7 +16,7 @@ def run_bench(config: MapConfig, repeat: int = 3) -> str:
     """Build the map ``repeat`` times; return a table of time and peak RSS per stage."""
     runs: List[Dict[str, Dict]] = []
     for _ in range(max(1, repeat)):
-        summary = build_map(dataclasses.replace(config))
+        summary = build_map(dataclasses.replace(config, cache=False))  # every stage works
         runs.append({s['stage']: s for s in summary['stages']})
     loads = []
     for _ in range(max(3, repeat)):

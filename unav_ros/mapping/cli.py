@@ -10,19 +10,20 @@ summary), ``bench`` (time and peak memory per stage over repeated builds).
 import argparse
 import json
 import sys
-import time
 from typing import Dict
 
 from unav_ros.cli import json_object_arg
 from unav_ros.mapfile import load_map, MapError, read_manifest
 from unav_ros.mapping.boundaries import BoundaryError
-from unav_ros.mapping.config import MapConfig
+from unav_ros.mapping.config import MapConfig, PAIR_MATCHINGS, PAIRINGS
 from unav_ros.mapping.destinations import DestinationError
 from unav_ros.mapping.frames import FrameError
 from unav_ros.mapping.pipeline import build_map, MappingError, realign, rebuild_navigation
 from unav_ros.mapping.poses import PoseFileError
+from unav_ros.mapping.presets import PRESET_HELP, preset_options
 from unav_ros.mapping.registration import RegistrationError
 from unav_ros.models import ModelError
+from unav_ros.progress import StageProgress
 
 INPUT_ERRORS = (MapError, MappingError, BoundaryError, DestinationError, FrameError,
                 PoseFileError, RegistrationError, ModelError)
@@ -54,31 +55,56 @@ def add_build_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--destinations', help='JSON destinations [{name, x_px, y_px[, view]}]')
     p.add_argument('--site', default='', help='site name stored in the map')
     p.add_argument('--floor', default='', help='floor name stored in the map')
-    p.add_argument('--frame-step', type=int, default=1, help='read every N-th input frame')
-    p.add_argument('--alpha', type=int, default=1, help='keep every alpha-th frame')
-    p.add_argument('--beta', type=int, default=1, help='keep every beta-th view of a frame')
-    p.add_argument('--theta', type=float, default=20.0, help='degrees between views')
-    p.add_argument('--fov', type=float, default=75.0, help='horizontal FOV of a view (deg)')
-    p.add_argument('--size', type=_size, default=(640, 360), help='view size WxH')
-    p.add_argument('--min-orb-keypoints', type=int, default=100,
-                   help='drop views with fewer ORB keypoints')
-    p.add_argument('--extractor', default='xfeat', help='local feature extractor')
-    p.add_argument('--extractor-conf', type=json_object_arg, default={}, help='JSON options')
-    p.add_argument('--matcher', default='lighterglue',
-                   help='matcher for triangulation (default: %(default)s; mnn is faster)')
-    p.add_argument('--matcher-conf', type=json_object_arg, default={}, help='JSON options')
-    p.add_argument('--global-model', default='vlad', help='global descriptor')
-    p.add_argument('--global-conf', type=json_object_arg, default={}, help='JSON options')
-    p.add_argument('--plan-landmarks', action=argparse.BooleanOptionalAction, default=True,
+    p.add_argument('--preset', default='default', choices=list(PRESET_HELP),
+                   help='named build configuration; options below override it. '
+                   + '; '.join(f'{k}: {v}' for k, v in PRESET_HELP.items())
+                   + ' (default: %(default)s)')
+    p.add_argument('--frame-step', type=int, help='read every N-th input frame (1)')
+    p.add_argument('--alpha', type=int, help='keep every alpha-th frame (1)')
+    p.add_argument('--beta', type=int, help='keep every beta-th view of a frame (1)')
+    p.add_argument('--theta', type=float, help='degrees between views (preset; default 30)')
+    p.add_argument('--fov', type=float, help='horizontal FOV of a view (deg; 75)')
+    p.add_argument('--size', type=_size, help='view size WxH (640x360)')
+    p.add_argument('--min-orb-keypoints', type=int,
+                   help='drop views with fewer ORB keypoints (100)')
+    p.add_argument('--extractor', help='local feature extractor (preset; default xfeat)')
+    p.add_argument('--extractor-conf', type=json_object_arg, help='JSON options')
+    p.add_argument('--matcher', help="learned matcher stored in the map for the localizer's "
+                   'cascade, and the pair matcher with --pair-matching matcher (preset; '
+                   'default lighterglue)')
+    p.add_argument('--matcher-conf', type=json_object_arg, help='JSON options')
+    p.add_argument('--global-model', help='global descriptor (vlad)')
+    p.add_argument('--global-conf', type=json_object_arg, help='JSON options')
+    p.add_argument('--pairing', choices=PAIRINGS,
+                   help='covisible: partners that see the same floor-plan walls; parallel: '
+                   'the most parallel view of the nearest frames (preset; default covisible)')
+    p.add_argument('--pair-neighbours', type=int,
+                   help='partners per view (covisible) or nearest frames (parallel) (6)')
+    p.add_argument('--pair-matching', choices=PAIR_MATCHINGS,
+                   help='guided: mutual nearest descriptors along the epipolar lines of the '
+                   'known poses; matcher: --matcher, then the epipolar check (preset; '
+                   'default guided)')
+    p.add_argument('--plan-landmarks', action=argparse.BooleanOptionalAction,
                    help='give keypoints without a triangulated landmark the point where their '
                    "ray meets a floor-plan wall or the floor, where the view's landmarks "
                    'agree (default: on)')
-    p.add_argument('--camera-height-m', type=float, default=0.0,
+    p.add_argument('--camera-height-m', type=float,
                    help="the mapping camera's height over the floor, for floor landmarks "
                    '(default 0: fitted from the triangulated landmarks)')
-    p.add_argument('--ceiling-height-m', type=float, default=0.0,
+    p.add_argument('--ceiling-height-m', type=float,
                    help='the ceiling height over the floor, for ceiling landmarks (default 0: '
                    'none; a fitted ceiling is fooled by signs over doors)')
+    p.add_argument('--cache-dir', help='work cache of features, global descriptors and '
+                   'matches, so that a re-run redoes only what changed (default: OUT.cache)')
+    p.add_argument('--no-cache', action='store_true', help='keep no work cache')
+    p.add_argument('--device', default='',
+                   help="the models' device for the build, e.g. cuda (for the models that "
+                   'take one, unless their --*-conf sets it)')
+    p.add_argument('--runtime', default='', choices=('', 'torch', 'onnxruntime'),
+                   help="the extractor's runtime (if it has a choice, unless "
+                   '--extractor-conf sets it)')
+    p.add_argument('--workers', type=int, default=0,
+                   help='processes for guided matching (default 0: one per CPU)')
     p.add_argument('--clearance-m', type=float, default=0.25, help='graph edge clearance (m)')
     p.add_argument('--max-edge-m', type=float, default=12.0, help='longest graph edge (m)')
 
@@ -125,42 +151,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     bench_load.add_argument('--repeat', type=int, default=5)
 
 
+# option name on the command line -> MapConfig field, for those a preset may set
+_TUNABLE = {'frame_step': 'frame_step', 'alpha': 'alpha', 'beta': 'beta', 'theta': 'theta_deg',
+            'fov': 'fov_deg', 'size': 'size', 'min_orb_keypoints': 'min_orb_keypoints',
+            'extractor': 'extractor', 'extractor_conf': 'extractor_conf', 'matcher': 'matcher',
+            'matcher_conf': 'matcher_conf', 'global_model': 'global_model',
+            'global_conf': 'global_conf', 'pairing': 'pairing',
+            'pair_neighbours': 'pair_neighbours', 'pair_matching': 'pair_matching',
+            'plan_landmarks': 'plan_landmarks', 'camera_height_m': 'camera_height_m',
+            'ceiling_height_m': 'ceiling_height_m'}
+
+
 def config_from_args(args: argparse.Namespace) -> MapConfig:
-    """Build a :class:`MapConfig` from parsed ``build`` options."""
+    """Build a :class:`MapConfig` from parsed ``build`` options: the preset, then overrides."""
+    options = preset_options(args.preset)
+    options.update({field: getattr(args, name) for name, field in _TUNABLE.items()
+                    if getattr(args, name) is not None})
     return MapConfig(
         out=args.out, frames=args.frames, photos=args.photos, floorplan=args.floorplan,
         meters_per_pixel=args.meters_per_pixel, poses=args.poses, sfm=args.sfm,
         correspondences=args.correspondences, transform=args.transform,
         boundary_edits=args.boundary_edits, destinations=args.destinations, site=args.site,
-        floor=args.floor, frame_step=args.frame_step, alpha=args.alpha, beta=args.beta,
-        theta_deg=args.theta, fov_deg=args.fov, size=args.size,
-        min_orb_keypoints=args.min_orb_keypoints, extractor=args.extractor,
-        extractor_conf=args.extractor_conf, matcher=args.matcher,
-        matcher_conf=args.matcher_conf, global_model=args.global_model,
-        global_conf=args.global_conf, plan_landmarks=args.plan_landmarks,
-        camera_height_m=args.camera_height_m, ceiling_height_m=args.ceiling_height_m,
-        clearance_m=args.clearance_m, max_edge_m=args.max_edge_m)
-
-
-class ProgressBar:
-    """One text progress bar per stage on stderr (a final line only when not a terminal)."""
-
-    def __init__(self, stream=sys.stderr, width: int = 30):
-        self.stream, self.width = stream, width
-        self._last = 0.0
-
-    def __call__(self, stage: str, done: int, total: int) -> None:
-        """Show ``done`` of ``total`` for ``stage``."""
-        now = time.monotonic()
-        finished = total > 0 and done >= total
-        if not finished and (now - self._last < 0.2 or not self.stream.isatty()):
-            return
-        self._last = now
-        fill = int(self.width * done / total) if total else self.width
-        line = f'{stage:<12} [{"#" * fill}{"." * (self.width - fill)}] {done}/{total}'
-        end = '\n' if finished else ''
-        self.stream.write(('\r' if self.stream.isatty() else '') + line + end)
-        self.stream.flush()
+        floor=args.floor, clearance_m=args.clearance_m, max_edge_m=args.max_edge_m,
+        cache=not args.no_cache, cache_dir=args.cache_dir, workers=args.workers,
+        device=args.device, runtime=args.runtime, **options)
 
 
 def format_summary(summary: Dict) -> str:
@@ -214,7 +228,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     if args.map_command == 'build':
-        summary = build_map(config_from_args(args), progress=ProgressBar())
+        summary = build_map(config_from_args(args), progress=StageProgress(unit='step'))
     elif args.map_command == 'graph':
         summary = rebuild_navigation(args.map, args.boundary_edits, args.destinations,
                                      extract_boundaries=not args.keep_boundaries,

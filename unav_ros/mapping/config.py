@@ -4,6 +4,9 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Dict, Optional, Tuple
 
+PAIRINGS = ('covisible', 'parallel')
+PAIR_MATCHINGS = ('guided', 'matcher')
+
 
 @dataclass
 class MapConfig:
@@ -31,11 +34,12 @@ class MapConfig:
     destinations: Optional[Path] = None
     site: str = ''
     floor: str = ''
-    # slicing and view selection (paper: theta 20 deg, FOV 75 deg, 640x360, >= 100 ORB)
+    # slicing and view selection (paper: theta 20 deg, FOV 75 deg, 640x360, >= 100 ORB; a view
+    # every 30 degrees localizes as well on the synthetic building, in 2/3 of the build)
     frame_step: int = 1
     alpha: int = 1
     beta: int = 1
-    theta_deg: float = 20.0
+    theta_deg: float = 30.0
     fov_deg: float = 75.0
     size: Tuple[int, int] = (640, 360)
     min_orb_keypoints: int = 100
@@ -48,9 +52,29 @@ class MapConfig:
     matcher_conf: Dict[str, Any] = field(default_factory=dict)
     global_model: str = 'vlad'
     global_conf: Dict[str, Any] = field(default_factory=dict)
-    # matching and triangulation
+    # pairs to match (unav_ros.mapping.covisibility): 'covisible', every view with its
+    # pair_neighbours best partners of other frames by the share of what both see of the
+    # floor plan's walls (at least pair_min_covisibility; needs the floor plan and T,
+    # without them at assumed depths); 'parallel', every view with the most parallel view
+    # (within pair_max_angle_deg) of each of its pair_neighbours nearest frames
+    pairing: str = 'covisible'
     pair_neighbours: int = 6
+    pair_min_covisibility: float = 0.2
     pair_max_angle_deg: float = 60.0
+    # how a pair is matched: 'guided', mutual nearest descriptors among the keypoints
+    # within epipolar_px of the epipolar line of the known poses (with Lowe's ratio
+    # guided_ratio inside that band); 'matcher', the configured matcher (e.g.
+    # LighterGlue), its matches then kept within epipolar_px
+    pair_matching: str = 'guided'
+    guided_ratio: float = 0.9
+    # processes for guided matching (0: one per available CPU; a learned matcher runs in
+    # the build's process on its runtime's threads)
+    workers: int = 0
+    # the models' device (e.g. 'cuda') and the extractor's runtime ('onnxruntime'), for the
+    # models that take them, unless their conf names them ('': each model's default)
+    device: str = ''
+    runtime: str = ''
+    # triangulation
     epipolar_px: float = 3.0
     max_reprojection_px: float = 3.0
     min_triangulation_angle_deg: float = 2.0
@@ -70,6 +94,11 @@ class MapConfig:
     clearance_m: float = 0.25
     max_edge_m: Optional[float] = 12.0
     seed: int = 0
+    # the work cache (unav_ros.mapping.build_cache): features per frame, global descriptors,
+    # matches per pair, in cache_dir (None: "<out>.cache" beside the map); cache False:
+    # nothing read or kept
+    cache: bool = True
+    cache_dir: Optional[Path] = None
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -80,6 +109,12 @@ class MapConfig:
         for name in ('frame_step', 'alpha', 'beta'):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
+        if self.pairing not in PAIRINGS:
+            raise ValueError(f'pairing must be one of {", ".join(PAIRINGS)}, '
+                             f'got {self.pairing!r}')
+        if self.pair_matching not in PAIR_MATCHINGS:
+            raise ValueError(f'pair_matching must be one of {", ".join(PAIR_MATCHINGS)}, '
+                             f'got {self.pair_matching!r}')
         if not 0.0 < self.theta_deg <= 360.0:
             raise ValueError(f'theta_deg must be in (0, 360], got {self.theta_deg}')
         for name in ('camera_height_m', 'ceiling_height_m'):

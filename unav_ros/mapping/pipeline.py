@@ -10,6 +10,7 @@ saved map (``unav map graph`` / ``unav map align``).
 """
 
 from dataclasses import dataclass
+import importlib
 import logging
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
@@ -21,19 +22,25 @@ import numpy as np
 from unav_ros import mapfile
 from unav_ros.mapfile import Destination, FeatureStore, MapData, ViewFeatures, Views
 from unav_ros.mapping import boundaries as boundary_stage
+from unav_ros.mapping import build_cache
 from unav_ros.mapping import destinations as destination_stage
 from unav_ros.mapping import poses as pose_io
 from unav_ros.mapping import registration
 from unav_ros.mapping import sfm
+from unav_ros.mapping.build_cache import BuildCache
 from unav_ros.mapping.config import MapConfig
+from unav_ros.mapping.covisibility import covisible_pairs
 from unav_ros.mapping.doors import door_waypoints
 from unav_ros.mapping.frames import FrameRef, FrameSource, IMAGE_SUFFIXES
-from unav_ros.mapping.plan_landmarks import add_plan_landmarks, plan_landmarks
+from unav_ros.mapping.plan_landmarks import (add_plan_landmarks, metres_per_unit, plan_landmarks,
+                                             walls_in_map_frame)
 from unav_ros.mapping.slicing import (OrbCounter, view_intrinsics, view_name, view_offsets_deg,
                                       view_pose, ViewSlicer)
 from unav_ros.mapping.stages import Progress, StageRecorder
-from unav_ros.mapping.triangulation import triangulate
-from unav_ros.models import get_extractor, get_global_descriptor, get_matcher
+from unav_ros.mapping.triangulation import select_pairs, triangulate_matches, verified_matches
+from unav_ros.models import (EXTRACTORS, Features, get_extractor, get_global_descriptor,
+                             get_matcher, MATCHERS)
+from unav_ros.models.torch_setup import available_cpus
 from unav_ros.navigation.graph import build_navigable_graph
 
 LOG = logging.getLogger(__name__)
@@ -75,6 +82,8 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
 
     """
     rec = StageRecorder(progress)
+    cache = BuildCache(None if not config.cache else
+                       config.cache_dir or Path(f'{config.out}.cache'))
     summary: Dict = {'map_dir': str(config.out)}
     if config.frames is None:
         raise MappingError('no input frames: give --frames DIR|VIDEO')
@@ -85,14 +94,17 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
     summary['frames'] = {'input': len(source), 'used': len(frames)}
     summary['registration'] = reg.to_json() if reg is not None else None
 
-    extractor = get_extractor(config.extractor, config.extractor_conf)
-    matcher = get_matcher(config.matcher, config.matcher_conf)
+    extractor = get_extractor(config.extractor, _runtime_conf(
+        EXTRACTORS, config.extractor, config.extractor_conf, config.device, config.runtime))
+    matcher = get_matcher(config.matcher, _runtime_conf(
+        MATCHERS, config.matcher, config.matcher_conf, config.device, ''))
     if matcher.features not in (None, extractor.name):
         raise MappingError(f'matcher {matcher.name!r} matches {matcher.features} features, '
                            f'not {extractor.name}: choose a matcher for {extractor.name} '
                            '(e.g. --matcher mnn)')
     with rec.stage('views') as report:
-        plans, feats, dropped = _views_and_features(config, source, frames, extractor, report)
+        plans, feats, dropped, feature_keys = _views_and_features(config, source, frames,
+                                                                  extractor, report, cache)
     if not plans:
         raise MappingError(f'{config.frames}: no view kept (all had fewer than '
                            f'{config.min_orb_keypoints} ORB keypoints)')
@@ -101,9 +113,19 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
 
     with rec.stage('global') as report:
         global_model = _global_model(config)
-        if global_model.requires_fit:
-            global_model.fit([f.descriptors for f in feats])
-        global_desc = _describe_all(config, source, plans, feats, global_model, report)
+        key = build_cache.digest(feature_keys, global_model.describe_model(),
+                                 build_cache.source_digest('models'))
+        entry = cache.get('global', key)
+        if entry is None:
+            if global_model.requires_fit:
+                global_model.fit([f.descriptors for f in feats])
+            global_desc = _describe_all(config, source, plans, feats, global_model, report)
+            cache.put('global', key, descriptors=global_desc,
+                      **{f'state_{k}': v for k, v in global_model.state_dict().items()})
+        else:
+            global_model.load_state_dict({k[len('state_'):]: v for k, v in entry.items()
+                                          if k.startswith('state_')})
+            global_desc = entry['descriptors']
 
     if config.sfm:
         with rec.stage('sfm') as report:
@@ -121,26 +143,31 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
     if floorplan is not None:
         _check_on_floorplan(views, floorplan.shape[1], floorplan.shape[0])
 
-    with rec.stage('landmarks') as report:
-        tri = triangulate([f.keypoints for f in feats], lambda i: feats[i], views.cam_to_world,
-                          views.intrinsics, [p.frame.ref.index for p in plans], matcher,
-                          config.pair_neighbours, config.pair_max_angle_deg, config.epipolar_px,
-                          config.max_reprojection_px, config.min_triangulation_angle_deg,
-                          report)
-    err = tri.reprojection_errors_px
-    summary['landmarks'] = {
-        'count': len(tri.landmarks_xyz), 'pairs': tri.num_pairs,
-        'verified_matches': tri.num_verified_matches, 'tracks': tri.num_tracks,
-        'observations': int(len(err)),
-        'reprojection_px': _stats(err)}
-
     boundaries = np.zeros((0, 2, 2))
-    dests: List[Destination] = []
-    graph = nx.Graph()
     if floorplan is not None:
         with rec.stage('boundaries'):
             boundaries = _boundaries(floorplan, config.boundary_edits, config.wall_threshold,
                                      config.min_wall_px, config.meters_per_pixel)
+    with rec.stage('pairs'):
+        pairs = landmark_pairs(config, views, boundaries, T)
+    with rec.stage('matches') as report:
+        matches = _cached_matches(config, pairs, feats, feature_keys, views, matcher, cache,
+                                  report)
+    with rec.stage('landmarks') as report:
+        tri = triangulate_matches([f.keypoints for f in feats], views.cam_to_world,
+                                  views.intrinsics, matches, config.max_reprojection_px,
+                                  config.min_triangulation_angle_deg, report)
+    err = tri.reprojection_errors_px
+    summary['landmarks'] = {
+        'count': len(tri.landmarks_xyz), 'pairs': len(pairs), 'matched_pairs': len(matches),
+        'verified_matches': tri.num_verified_matches, 'tracks': tri.num_tracks,
+        'observations': int(len(err)),
+        'reprojection_px': _stats(err),
+        'per_view': per_view_stats(tri.landmark_ids)}
+
+    dests: List[Destination] = []
+    graph = nx.Graph()
+    if floorplan is not None:
         if T is not None:
             if config.destinations:
                 with rec.stage('destinations'):
@@ -164,6 +191,7 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
                 ceiling_over_floor_m=config.ceiling_height_m or None)
             landmarks_xyz, landmark_ids = add_plan_landmarks(landmarks_xyz, landmark_ids, found)
         summary['plan_landmarks'] = found.summary()
+        summary['plan_landmarks']['per_view'] = per_view_stats(landmark_ids)
         summary['landmarks']['count'] = len(landmarks_xyz)
 
     data = MapData(
@@ -185,7 +213,83 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
     with rec.stage('save'):
         mapfile.save_map(config.out, data, floorplan=config.floorplan)
     summary['stages'] = rec.records
+    summary['cache'] = {'dir': None if cache.root is None else str(cache.root),
+                        **cache.counts}
     return summary
+
+
+def _cached_matches(config: MapConfig, pairs: np.ndarray, feats: list, feature_keys: List[str],
+                    views: Views, matcher, cache: BuildCache, report) -> Dict:
+    """Return the verified matches of every pair, cached where their inputs did not change."""
+    guided = config.pair_matching == 'guided'
+    options = {'pair_matching': config.pair_matching, 'epipolar_px': config.epipolar_px,
+               'ratio': config.guided_ratio if guided else None,
+               'matcher': None if guided else matcher.describe_model(),
+               'code': build_cache.source_digest('models', 'mapping/triangulation.py')}
+    keypoints = [f.keypoints for f in feats]
+    matches, todo, keys = {}, [], {}
+    for i, j in pairs:
+        key = build_cache.digest(feature_keys[i], feature_keys[j], views.cam_to_world[i],
+                                 views.cam_to_world[j], views.intrinsics[i],
+                                 views.intrinsics[j], options)
+        entry = cache.get('matches', key)
+        if entry is None:
+            todo.append((i, j))
+            keys[(int(i), int(j))] = key
+        elif len(entry['indices']):
+            matches[(int(i), int(j))] = entry['indices']
+    done = len(pairs) - len(todo)
+
+    def progress(n: int, total: int) -> None:
+        report(done + n, len(pairs))
+
+    found = verified_matches(np.array(todo, np.int64).reshape(-1, 2), keypoints,
+                             lambda i: feats[i], views.cam_to_world, views.intrinsics,
+                             None if guided else matcher, config.epipolar_px,
+                             config.guided_ratio, progress,
+                             on_pair=lambda ij, m: cache.put('matches', keys[ij], indices=m),
+                             workers=config.workers or available_cpus())
+    matches.update(found)
+    return dict(sorted(matches.items()))
+
+
+def landmark_pairs(config: MapConfig, views: Views, boundaries_px: np.ndarray,
+                   T: Optional[np.ndarray]) -> np.ndarray:
+    """Return the view pairs to match (config.pairing; covisible needs walls and T)."""
+    frame_ids = np.unique(np.asarray(views.frames), return_inverse=True)[1]
+    if config.pairing == 'parallel':
+        return select_pairs(views.cam_to_world, frame_ids, config.pair_neighbours,
+                            config.pair_max_angle_deg)
+    walls, unit_m = None, 1.0
+    if len(boundaries_px) and T is not None and config.meters_per_pixel:
+        walls = walls_in_map_frame(boundaries_px, T)
+        unit_m = metres_per_unit(T, config.meters_per_pixel)
+    return covisible_pairs(views.cam_to_world, views.intrinsics, frame_ids, walls, unit_m,
+                           per_view=config.pair_neighbours,
+                           min_score=config.pair_min_covisibility,
+                           min_angle_deg=config.min_triangulation_angle_deg,
+                           max_angle_deg=config.pair_max_angle_deg)
+
+
+def per_view_stats(landmark_ids: Sequence[np.ndarray]) -> Dict[str, float]:
+    """Return landmarks per view: min, p10, median and the views with fewer than 20."""
+    counts = np.array([int((np.asarray(ids) >= 0).sum()) for ids in landmark_ids])
+    if not len(counts):
+        return {'min': 0, 'p10': 0.0, 'median': 0.0, 'under_20': 0}
+    return {'min': int(counts.min()), 'p10': float(np.percentile(counts, 10)),
+            'median': float(np.median(counts)), 'under_20': int((counts < 20).sum())}
+
+
+def _runtime_conf(table, name: str, conf: Dict, device: str, runtime: str) -> Dict:
+    """Return ``conf`` with the build's device and runtime, where the model takes them."""
+    out = dict(conf)
+    if name in table and (device or runtime):
+        module, cls = table[name]
+        known = getattr(importlib.import_module(module), cls).default_conf
+        for key, value in (('device', device), ('runtime', runtime)):
+            if value and key in known and key not in out:
+                out[key] = value
+    return out
 
 
 def _check_on_floorplan(views: Views, width: int, height: int) -> None:
@@ -291,32 +395,72 @@ def _all_centres(config: MapConfig, source: FrameSource) -> Dict[str, np.ndarray
     return {ref.name: tum[ref.index][1] for ref in source.refs}
 
 
+def _feature_options(config: MapConfig, extractor) -> Dict:
+    """Return what a frame's views and features depend on besides its pixels (cache key)."""
+    return {'photos': config.photos is not None, 'theta': config.theta_deg,
+            'beta': config.beta, 'fov': config.fov_deg, 'size': list(config.size),
+            'min_orb': config.min_orb_keypoints, 'extractor': extractor.describe_model(),
+            'code': build_cache.source_digest('models', 'mapping/slicing.py')}
+
+
 def _views_and_features(config: MapConfig, source: FrameSource, frames: Sequence[FramePose],
-                        extractor, report) -> Tuple[List[ViewPlan], list, int]:
+                        extractor, report, cache: BuildCache
+                        ) -> Tuple[List[ViewPlan], list, int, List[str]]:
+    """Cut, filter and describe the views of every frame; also each view's feature key."""
     offsets = [(0, 0.0)] if config.photos else view_offsets_deg(config.theta_deg, config.beta)
+    offset_of = dict(offsets)
     count_orb = OrbCounter()
     slicer = ViewSlicer(config.fov_deg, config.size)
     by_name = {f.ref.name: f for f in frames}
-    plans, feats, dropped = [], [], 0
+    options = _feature_options(config, extractor)
+    plans, feats, keys, dropped = [], [], [], 0
     for n, (ref, pano) in enumerate(source.read([f.ref for f in frames])):
         frame = by_name[ref.name]
         if config.photos:
-            images = [pano]
             intr = np.concatenate([[pano.shape[1], pano.shape[0]], frame.intrinsics])
         else:
-            images = slicer(pano, [off for _, off in offsets])
             intr = view_intrinsics(config.fov_deg, config.size)
-        for (k, off), image in zip(offsets, images):
-            if count_orb(image) < config.min_orb_keypoints:
-                dropped += 1
-                continue
+        key = build_cache.digest(pano, intr, options)
+        entry = cache.get('features', key)
+        if entry is None:
+            images = [pano] if config.photos else slicer(pano, [off for _, off in offsets])
+            kept, got = [], []
+            for (k, _), image in zip(offsets, images):
+                if count_orb(image) >= config.min_orb_keypoints:
+                    kept.append(k)
+                    got.append(extractor.extract(image))
+            entry = _feature_entry(kept, got, len(offsets) - len(kept), images[0].shape)
+            cache.put('features', key, **entry)
+        dropped += int(entry['dropped'])
+        for k, f in zip(entry['k'].tolist(), _entry_features(entry)):
             pose = None
             if frame.R is not None:
-                pose = pose_io.pose_matrix(*view_pose(frame.R, frame.c, off))
-            plans.append(ViewPlan(frame, k, off, pose, intr))
-            feats.append(extractor.extract(image))
+                pose = pose_io.pose_matrix(*view_pose(frame.R, frame.c, offset_of[k]))
+            plans.append(ViewPlan(frame, k, offset_of[k], pose, intr))
+            feats.append(f)
+            keys.append(f'{key}/{k}')
         report(n + 1, len(frames))
-    return plans, feats, dropped
+    return plans, feats, dropped, keys
+
+
+def _feature_entry(kept: List[int], feats: list, dropped: int, shape) -> Dict[str, np.ndarray]:
+    counts = [len(f) for f in feats]
+    dim = feats[0].descriptors.shape[1] if feats else 0
+    return {'k': np.array(kept, np.int64), 'dropped': np.array(dropped),
+            'offsets': np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+            'keypoints': np.concatenate([f.keypoints for f in feats]) if feats
+            else np.zeros((0, 2), np.float32),
+            'descriptors': np.concatenate([f.descriptors for f in feats]) if feats
+            else np.zeros((0, dim), np.float32),
+            'scores': np.concatenate([f.scores for f in feats]) if feats
+            else np.zeros(0, np.float32),
+            'image_size': np.array(feats[0].image_size if feats else (shape[1], shape[0]))}
+
+
+def _entry_features(entry: Dict[str, np.ndarray]) -> list:
+    o, size = entry['offsets'], tuple(int(v) for v in entry['image_size'])
+    return [Features(entry['keypoints'][a:b], entry['descriptors'][a:b], entry['scores'][a:b],
+                     size) for a, b in zip(o[:-1], o[1:])]
 
 
 def _recover_poses(config: MapConfig, plans: List[ViewPlan], feats: list,

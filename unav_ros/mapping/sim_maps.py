@@ -4,8 +4,9 @@ Maps of synthetic sites (``unav_ros.sim``): the build options, and a build cache
 :func:`site_map_config` maps a generated site onto :class:`MapConfig` the way a
 map-maker would: the TUM trajectory as poses, a few frames clicked on the floor
 plan as correspondences (taken from the site's ``poses.csv``), the site's
-destinations. :func:`cached_map` builds such a map once per code version and
-options under a cache directory (tests: ``$UNAV_MAP_CACHE``).
+destinations. :func:`cached_map` builds such a map once per code version, preset
+and options under a cache directory (tests: ``$UNAV_MAP_CACHE``): the tests' map
+is preset ``quick``, the accuracy map ``default``.
 """
 
 import csv
@@ -20,21 +21,12 @@ from typing import Any, Dict, Optional, Union
 
 from unav_ros.mapping.config import MapConfig
 from unav_ros.mapping.pipeline import build_map
+from unav_ros.mapping.presets import preset_options
+from unav_ros.progress import StageProgress
 
 LOG = logging.getLogger(__name__)
 
 CACHE_ENV = 'UNAV_MAP_CACHE'
-
-# Small and quick: what the tests use (6 views per panorama, ORB, small vocabulary).
-TEST_MAP_OPTIONS: Dict[str, Any] = {
-    'theta_deg': 60.0, 'extractor': 'orb', 'extractor_conf': {'max_keypoints': 512},
-    'global_conf': {'num_clusters': 16, 'max_fit_descriptors': 20000, 'kmeans_iterations': 10},
-    'pair_neighbours': 4, 'matcher': 'mnn',
-}
-
-# The accuracy map: the default models (XFeat, LighterGlue for the landmarks, VLAD), a view
-# every 30 degrees. What the localization accuracy test and ``unav demo --full-map`` use.
-ACCURACY_MAP_OPTIONS: Dict[str, Any] = {'theta_deg': 30.0}
 
 
 def write_site_correspondences(site_dir: Path, path: Path, every: int = 10) -> Path:
@@ -88,13 +80,16 @@ def map_summary(map_dir: Union[str, Path]) -> Dict[str, Any]:
 
 
 def cached_map(site_dir: Union[str, Path], root: Optional[Union[str, Path]] = None,
-               **options: Any) -> Path:
+               preset: str = 'default', **options: Any) -> Path:
     """
     Return the map directory of a site, built into ``root`` unless already there.
 
-    The entry's name hashes the site, the options and :func:`code_version`; it appears
-    atomically (built in a temporary sibling, then renamed).
+    Built with the named preset (:mod:`unav_ros.mapping.presets`), ``options``
+    overriding it. The entry's name hashes the site, the resolved options and
+    :func:`code_version`; it appears atomically (built in a temporary sibling, then
+    renamed). The build logs its progress (logger ``unav_ros.mapping.sim_maps``).
     """
+    options = {**preset_options(preset), **options}
     root = root if root is not None else os.environ.get(CACHE_ENV)
     if not root:
         raise ValueError(f'cached_map needs a directory (argument or ${CACHE_ENV})')
@@ -108,7 +103,9 @@ def cached_map(site_dir: Union[str, Path], root: Optional[Union[str, Path]] = No
     Path(root).mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f'.{entry.name}.tmp-', dir=root))
     try:
-        summary = build_map(site_map_config(site, tmp / 'map', **options))
+        progress = StageProgress(write=lambda line: LOG.info('%s: %s', entry.name, line))
+        summary = build_map(site_map_config(site, tmp / 'map', cache=False, **options),
+                            progress)
         Path(f'{entry}.summary.json').write_text(json.dumps(summary, indent=1))
         try:
             os.replace(tmp / 'map', entry)

@@ -41,7 +41,13 @@ class _PeakSampler(threading.Thread):
 
 
 class StageRecorder:
-    """Records ``{name, seconds, peak_rss_mb}`` of each stage, in order."""
+    """
+    Records ``{name, seconds, peak_rss_mb}`` of each stage, in order.
+
+    With ``progress`` (``progress(stage, done, total)``, e.g.
+    :class:`unav_ros.progress.StageProgress`) every stage reports its start, what
+    it reports itself, and its end.
+    """
 
     def __init__(self, progress: Progress = None):
         self.records: List[Dict] = []
@@ -53,13 +59,18 @@ class StageRecorder:
         sampler = _PeakSampler()
         sampler.start()
         start = time.perf_counter()
+        ended = [False]
 
         def report(done: int, total: int) -> None:
             if self.progress:
+                ended[0] = bool(total) and done >= total
                 self.progress(name, done, total)
 
+        report(0, 0)   # every stage says when it starts, and (below) when it ends
         try:
             yield report
+            if not ended[0]:
+                report(1, 1)
         finally:
             peak = sampler.stop()
             self.records.append({'stage': name, 'seconds': round(time.perf_counter() - start, 3),

@@ -1,18 +1,22 @@
 """
-Landmarks from known poses: pair selection, verified matching, tracks, triangulation.
+Landmarks from known poses: verified matching, tracks, triangulation.
 
-Views of neighbouring frames that look the same way are matched with the
-configured matcher; matches are kept when they agree with the known relative
-pose (Sampson distance to the epipolar line); matches are chained into tracks
-(connected components over keypoints) and every track seen from at least two
-views is triangulated by pycolmap's robust multi-view triangulation
+The view pairs (:mod:`unav_ros.mapping.covisibility`, or :func:`select_pairs`:
+views of neighbouring frames that look the same way) are matched either guided
+by the known poses (:func:`epipolar_mutual_nn`: mutual nearest descriptors among
+the keypoints near the epipolar line) or by a matcher (e.g. LighterGlue) whose
+matches are then kept when they agree with the known relative pose (Sampson
+distance to the epipolar line); matches are chained into tracks (connected
+components over keypoints) and every track seen from at least two views is
+triangulated by pycolmap's robust multi-view triangulation
 (``pycolmap.estimate_triangulation``, reprojection-error LO-RANSAC).
 """
 
 from dataclasses import dataclass
 import logging
 import math
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+import multiprocessing
+from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 import pycolmap
@@ -91,6 +95,56 @@ def sampson_distance(F: np.ndarray, x_i: np.ndarray, x_j: np.ndarray) -> np.ndar
     return np.abs(num) / np.sqrt(np.maximum(den, 1e-12))
 
 
+def epipolar_mutual_nn(desc_i: np.ndarray, desc_j: np.ndarray, kp_i: np.ndarray,
+                       kp_j: np.ndarray, F: np.ndarray, max_px: float = 3.0,
+                       ratio: Optional[float] = 0.9) -> np.ndarray:
+    """
+    Return matches (M, 2): mutual nearest descriptors among the keypoints on the epipolar line.
+
+    With known poses most false matches of a descriptor search are off the
+    epipolar line; searching only within ``max_px`` (Sampson distance) of it
+    leaves the true partner competing with a handful of keypoints instead of
+    thousands. ``ratio``: Lowe's test against the second-best keypoint in the band
+    (both directions), which drops repeated texture along the line.
+    """
+    if not len(desc_i) or not len(desc_j):
+        return np.zeros((0, 2), np.int64)
+    xi = np.concatenate([np.asarray(kp_i, np.float64), np.ones((len(kp_i), 1))], axis=1)
+    xj = np.concatenate([np.asarray(kp_j, np.float64), np.ones((len(kp_j), 1))], axis=1)
+    Fx = xi @ F.T                                       # epipolar lines in j (Ki, 3)
+    Ftx = xj @ F                                        # epipolar lines in i (Kj, 3)
+    den = ((Fx[:, 0] ** 2 + Fx[:, 1] ** 2)[:, None]
+           + (Ftx[:, 0] ** 2 + Ftx[:, 1] ** 2)[None]).astype(np.float32)
+    num = (Fx @ xj.T).astype(np.float32)
+    off_band = num * num > (float(max_px) ** 2) * den
+    d_i = np.asarray(desc_i, np.float32)
+    d_j = np.asarray(desc_j, np.float32)
+    # squared L2 distance: |a|^2 - 2 a.b + |b|^2
+    dist = d_i @ d_j.T
+    dist *= -2.0
+    dist += np.einsum('ij,ij->i', d_i, d_i)[:, None]
+    dist += np.einsum('ij,ij->i', d_j, d_j)[None]
+    np.maximum(dist, 0.0, out=dist)
+    dist[off_band] = np.inf
+    rows, cols = np.arange(len(d_i)), np.arange(len(d_j))
+    nn_ij = dist.argmin(axis=1)
+    nn_ji = dist.argmin(axis=0)
+    best = dist[rows, nn_ij]
+    keep = np.isfinite(best) & (nn_ji[nn_ij] == rows)
+    if ratio is not None:
+        r2 = float(ratio) ** 2
+        dist[rows, nn_ij] = np.inf                      # i's second-best in the band
+        second_j = dist.min(axis=1)
+        dist[rows, nn_ij] = best
+        col_best = dist[nn_ji, cols]
+        dist[nn_ji, cols] = np.inf                      # its partner's second-best
+        second_i = dist.min(axis=0)[nn_ij]
+        dist[nn_ji, cols] = col_best
+        keep &= (best <= r2 * second_j) & (best <= r2 * second_i)
+    idx = np.flatnonzero(keep)
+    return np.stack([idx, nn_ij[idx]], axis=1).astype(np.int64)
+
+
 def tracks_from_matches(num_keypoints: Sequence[int],
                         matches: Dict[Tuple[int, int], np.ndarray]) -> List[np.ndarray]:
     """
@@ -154,37 +208,98 @@ def projection_errors(xyz: np.ndarray, poses: np.ndarray, intrinsics: np.ndarray
     return np.hypot(uv[:, 0] - points[:, 0], uv[:, 1] - points[:, 1])
 
 
-def triangulate(keypoints: Sequence[np.ndarray], descriptors_of: Callable[[int], object],
-                cam_to_world: np.ndarray, intrinsics: np.ndarray, frame_ids: Sequence[int],
-                matcher, neighbours: int = 6, max_angle_deg: float = 60.0,
-                epipolar_px: float = 3.0, max_reprojection_px: float = 3.0,
-                min_angle_deg: float = 1.0, progress: Progress = None) -> TriangulationResult:
+def verified_matches(pairs: np.ndarray, keypoints: Sequence[np.ndarray],
+                     descriptors_of: Callable[[int], object], cam_to_world: np.ndarray,
+                     intrinsics: np.ndarray, matcher=None, epipolar_px: float = 3.0,
+                     ratio: Optional[float] = 0.9, progress: Progress = None,
+                     on_pair: Optional[Callable[[Tuple[int, int], np.ndarray], None]] = None,
+                     workers: int = 1) -> Dict[Tuple[int, int], np.ndarray]:
     """
-    Match neighbouring views and triangulate landmarks with the given poses.
+    Return the matches of every pair that agree with the known poses.
 
-    ``descriptors_of(i)`` returns the ``unav_ros.models.Features`` of view ``i`` (what
-    the matcher takes); ``keypoints[i]`` are its (K_i, 2) pixel positions.
+    With a ``matcher`` (e.g. LighterGlue) its matches within ``epipolar_px`` (Sampson
+    distance) are kept; without one the search is guided by the poses
+    (:func:`epipolar_mutual_nn` on the descriptors, with ``ratio``).
+    ``descriptors_of(i)`` returns the ``unav_ros.models.Features`` of view ``i``;
+    ``on_pair((i, j), matches)`` is called after every pair (the build cache).
+    Guided matching runs in ``workers`` processes (forked, so the features are
+    shared); a learned matcher runs here, on its runtime's threads.
     """
     poses = np.asarray(cam_to_world, np.float64)
     intrinsics = np.asarray(intrinsics, np.float64)
     Ks = [np.array([[f[2], 0, f[4]], [0, f[3], f[5]], [0, 0, 1.0]]) for f in intrinsics]
-    pairs = select_pairs(poses, frame_ids, neighbours, max_angle_deg)
     matches: Dict[Tuple[int, int], np.ndarray] = {}
-    n_verified = 0
-    for n, (i, j) in enumerate(pairs):
-        m = matcher.match(descriptors_of(i), descriptors_of(j)).indices
-        if len(m):
-            F = fundamental_from_poses(Ks[i], poses[i], Ks[j], poses[j])
-            d = sampson_distance(F, keypoints[i][m[:, 0]], keypoints[j][m[:, 1]])
-            m = m[d <= epipolar_px]
-        if len(m):
-            matches[(int(i), int(j))] = m
-            n_verified += len(m)
-        if progress:
-            progress(n + 1, len(pairs) * 2)
-    tracks = tracks_from_matches([len(k) for k in keypoints], matches)
-    LOG.info('%d pairs, %d verified matches, %d tracks', len(pairs), n_verified, len(tracks))
+    pairs = [(int(i), int(j)) for i, j in pairs]
+    if matcher is None:
+        _GUIDED.update(kp=keypoints, desc_of=descriptors_of, poses=poses, K=Ks,
+                       px=float(epipolar_px), ratio=ratio)
+        found = _guided_results(pairs, workers)
+    else:
+        found = (_learned_pair(matcher, descriptors_of, keypoints, poses, Ks, epipolar_px, i, j)
+                 for i, j in pairs)
+    try:
+        for n, ((i, j), m) in enumerate(zip(pairs, found)):
+            _count_pair(matches, on_pair, progress, n, len(pairs), i, j, m)
+    finally:
+        if hasattr(found, 'close'):
+            found.close()          # ends the worker pool, also when interrupted
+        _GUIDED.clear()
+    return matches
 
+
+# guided matching's inputs, read by the worker processes (fork: shared, not copied)
+_GUIDED: Dict[str, object] = {}
+
+
+def _guided_pair(pair: Tuple[int, int]) -> np.ndarray:
+    i, j = pair
+    g = _GUIDED
+    F = fundamental_from_poses(g['K'][i], g['poses'][i], g['K'][j], g['poses'][j])
+    fi, fj = g['desc_of'](i), g['desc_of'](j)
+    return epipolar_mutual_nn(fi.descriptors, fj.descriptors, g['kp'][i], g['kp'][j], F,
+                              g['px'], g['ratio'])
+
+
+def _guided_results(pairs: List[Tuple[int, int]], workers: int) -> Iterator[np.ndarray]:
+    """Guided matches of each pair, in order: in ``workers`` forked processes where possible."""
+    if workers <= 1 or len(pairs) < 4 * workers or \
+            'fork' not in multiprocessing.get_all_start_methods():
+        yield from map(_guided_pair, pairs)
+        return
+    with multiprocessing.get_context('fork').Pool(workers) as pool:
+        yield from pool.imap(_guided_pair, pairs, chunksize=4)
+
+
+def _learned_pair(matcher, descriptors_of, keypoints, poses, Ks, epipolar_px, i, j):
+    m = matcher.match(descriptors_of(i), descriptors_of(j)).indices
+    if len(m):
+        F = fundamental_from_poses(Ks[i], poses[i], Ks[j], poses[j])
+        d = sampson_distance(F, keypoints[i][m[:, 0]], keypoints[j][m[:, 1]])
+        m = m[d <= epipolar_px]
+    return m
+
+
+def _count_pair(matches, on_pair, progress, n, total, i, j, m) -> None:
+    m = np.asarray(m, np.int64).reshape(-1, 2)
+    if len(m):
+        matches[(i, j)] = m
+    if on_pair is not None:
+        on_pair((i, j), m)
+    if progress:
+        progress(n + 1, total)
+
+
+def triangulate_matches(keypoints: Sequence[np.ndarray], cam_to_world: np.ndarray,
+                        intrinsics: np.ndarray, matches: Dict[Tuple[int, int], np.ndarray],
+                        max_reprojection_px: float = 3.0, min_angle_deg: float = 1.0,
+                        progress: Progress = None) -> TriangulationResult:
+    """Chain matches into tracks and triangulate every track with the known poses."""
+    poses = np.asarray(cam_to_world, np.float64)
+    intrinsics = np.asarray(intrinsics, np.float64)
+    tracks = tracks_from_matches([len(k) for k in keypoints], matches)
+    n_verified = int(sum(len(m) for m in matches.values()))
+    LOG.info('%d matched pairs, %d verified matches, %d tracks', len(matches), n_verified,
+             len(tracks))
     options = pycolmap.EstimateTriangulationOptions()
     options.residual_type = pycolmap.TriangulationResidualType.REPROJECTION_ERROR
     options.ransac.max_error = float(max_reprojection_px)
@@ -201,7 +316,7 @@ def triangulate(keypoints: Sequence[np.ndarray], descriptors_of: Callable[[int],
         rigs = [rigids.setdefault(v, _cam_from_world(poses[v])) for v in views]
         result = pycolmap.estimate_triangulation(pts + 0.5, rigs, cams, options)
         if progress and n % 500 == 0:
-            progress(len(pairs) + int(len(pairs) * n / max(1, len(tracks))), len(pairs) * 2)
+            progress(n, len(tracks))
         if result is None:
             continue
         inl = np.asarray(result['inliers'], bool)
@@ -219,8 +334,22 @@ def triangulate(keypoints: Sequence[np.ndarray], descriptors_of: Callable[[int],
             ids[v][k] = lid
         errors.append(err[good])
     if progress:
-        progress(len(pairs) * 2, len(pairs) * 2)
+        progress(len(tracks), len(tracks))
     return TriangulationResult(
         landmarks_xyz=np.array(xyz_out, np.float64).reshape(-1, 3), landmark_ids=ids,
         reprojection_errors_px=np.concatenate(errors) if errors else np.zeros(0),
-        num_pairs=len(pairs), num_verified_matches=n_verified, num_tracks=len(tracks))
+        num_pairs=len(matches), num_verified_matches=n_verified, num_tracks=len(tracks))
+
+
+def triangulate(keypoints: Sequence[np.ndarray], descriptors_of: Callable[[int], object],
+                cam_to_world: np.ndarray, intrinsics: np.ndarray, pairs: np.ndarray,
+                matcher=None, epipolar_px: float = 3.0, ratio: Optional[float] = 0.9,
+                max_reprojection_px: float = 3.0, min_angle_deg: float = 1.0,
+                progress: Progress = None) -> TriangulationResult:
+    """Match the given view pairs (:func:`verified_matches`) and triangulate their tracks."""
+    matches = verified_matches(pairs, keypoints, descriptors_of, cam_to_world, intrinsics,
+                               matcher, epipolar_px, ratio, progress)
+    result = triangulate_matches(keypoints, cam_to_world, intrinsics, matches,
+                                 max_reprojection_px, min_angle_deg)
+    result.num_pairs = len(pairs)
+    return result

@@ -5,6 +5,7 @@ import logging
 from pathlib import Path
 from typing import Tuple
 
+from unav_ros.progress import StageProgress
 from unav_ros.sim.generate import generate_site, PLANS
 from unav_ros.sim.options import CONFIGS, make_options, PLAN_STYLES, SimOptions
 
@@ -91,9 +92,7 @@ def run(args: argparse.Namespace) -> int:
         print('unav sim: --out DIR is required (or --bench)')
         return 2
 
-    def progress(stage: str, done: int, total: int) -> None:
-        if done == total or done % max(1, total // 10) == 0:
-            print(f'  {stage}: {done}/{total}', flush=True)
+    progress = StageProgress(unit='image')
     try:
         options, config = options_from_args(args)
         out = generate_site(args.out, seed=args.seed, size=args.size,

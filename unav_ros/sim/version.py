@@ -18,16 +18,21 @@ def _code_only(source: str) -> str:
     return ast.dump(tree)
 
 
+_NOT_GENERATING = ('cli.py', 'bench.py', 'version.py')
+
+
 @functools.lru_cache(maxsize=1)
 def code_version() -> str:
     """
     Return a hash of the simulator's code (and the camera and geometry modules).
 
     Docstrings, comments and formatting do not count, so editing documentation
-    does not invalidate cached sites.
+    does not invalidate cached sites; nor do the modules that generate nothing (the
+    command line, the benchmark, this one).
     """
     here = Path(__file__).resolve().parent
-    sources = sorted(here.glob('*.py')) + [here.parent / 'cameras.py', here.parent / 'geometry.py']
+    sources = ([p for p in sorted(here.glob('*.py')) if p.name not in _NOT_GENERATING]
+               + [here.parent / 'cameras.py', here.parent / 'geometry.py'])
     digest = hashlib.sha256()
     for path in sources:
         digest.update(path.name.encode())

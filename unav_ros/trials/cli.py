@@ -74,13 +74,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def prepare(cache: Path, seed: int, size: str, which: str):
     """Return ``(site, map_dir)``, building what the cache lacks."""
-    from unav_ros.mapping.sim_maps import ACCURACY_MAP_OPTIONS, cached_map, TEST_MAP_OPTIONS
+    from unav_ros.mapping.sim_maps import cached_map
     from unav_ros.sim import cached_site, load_site
     site_dir = cached_site(cache / 'sim', seed=seed, size=size)
-    options = ACCURACY_MAP_OPTIONS if which == 'full' else TEST_MAP_OPTIONS
-    print(f'[trial] map of {site_dir.name} ({which}: {options}); built once, then cached',
+    preset = 'default' if which == 'full' else 'quick'
+    print(f'[trial] map of {site_dir.name} ({which}: preset {preset}); built once, then cached',
           flush=True)
-    map_dir = cached_map(site_dir, cache / 'maps', **options)
+    map_dir = cached_map(site_dir, cache / 'maps', preset)
     return load_site(site_dir), map_dir
 
 
