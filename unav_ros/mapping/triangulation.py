@@ -238,7 +238,8 @@ def verified_matches(pairs: np.ndarray, keypoints: Sequence[np.ndarray],
         found = (_learned_pair(matcher, descriptors_of, keypoints, poses, Ks, epipolar_px, i, j)
                  for i, j in pairs)
     try:
-        for n, ((i, j), m) in enumerate(zip(pairs, found)):
+        # found first: after the last pair it is asked once more and ends its workers
+        for n, (m, (i, j)) in enumerate(zip(found, pairs)):
             _count_pair(matches, on_pair, progress, n, len(pairs), i, j, m)
     finally:
         if hasattr(found, 'close'):
@@ -266,8 +267,13 @@ def _guided_results(pairs: List[Tuple[int, int]], workers: int) -> Iterator[np.n
             'fork' not in multiprocessing.get_all_start_methods():
         yield from map(_guided_pair, pairs)
         return
-    with multiprocessing.get_context('fork').Pool(workers) as pool:
+    pool = multiprocessing.get_context('fork').Pool(workers)
+    try:
         yield from pool.imap(_guided_pair, pairs, chunksize=4)
+        pool.close()               # the workers exit by themselves ...
+        pool.join()
+    finally:
+        pool.terminate()           # ... or, interrupted, are stopped
 
 
 def _learned_pair(matcher, descriptors_of, keypoints, poses, Ks, epipolar_px, i, j):
