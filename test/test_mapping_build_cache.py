@@ -50,6 +50,7 @@ def test_a_resumed_build_equals_an_uninterrupted_one_and_repeats_no_work(small_s
     assert cache['features'] == {'reused': frames, 'computed': 0}
     assert cache['global'] == {'reused': 1, 'computed': 0}
     assert cache['matches'] == {'reused': STOP_AFTER, 'computed': pairs - STOP_AFTER}
+    assert cache['landmarks'] == {'reused': 0, 'computed': 1}
 
     a, b = load_map(tmp_path / 'plain', with_features=True), load_map(tmp_path / 'map',
                                                                       with_features=True)
@@ -62,6 +63,8 @@ def test_a_resumed_build_equals_an_uninterrupted_one_and_repeats_no_work(small_s
     again = build_map(config)                        # e.g. after editing destinations
     assert again['cache']['matches'] == {'reused': pairs, 'computed': 0}
     assert again['cache']['features']['computed'] == 0
+    assert again['cache']['landmarks'] == {'reused': 1, 'computed': 0}
+    assert again['landmarks']['count'] == plain['landmarks']['count']
 
 
 def test_a_changed_matching_option_recomputes_the_matches_only(small_site, tmp_path):

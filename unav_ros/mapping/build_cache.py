@@ -1,10 +1,11 @@
 """
-The map build's work cache: features per frame, global descriptors, matches per pair.
+The map build's work cache: features per frame, global descriptors, matches per pair, landmarks.
 
 Entries live in a folder beside the map (``<map>.cache`` unless ``cache_dir`` is
 given), one file each, named by a hash of everything they depend on (the
 frame's pixels and the slicing and model options; the two views' features and
-poses and the matching options), like hloc's per-image entries. A re-run after
+poses and the matching options; all the matches, poses and triangulation
+options), like hloc's per-image entries. A re-run after
 an edit of boundaries or destinations, or with a changed option of a later
 stage, reads what did not change; a killed build resumes with every entry
 written before it died. Every file is written to a temporary name and renamed,

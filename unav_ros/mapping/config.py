@@ -43,9 +43,11 @@ class MapConfig:
     fov_deg: float = 75.0
     size: Tuple[int, int] = (640, 360)
     min_orb_keypoints: int = 100
-    # models (names from unav_ros.models). The matcher links keypoints into landmarks; the
-    # learned LighterGlue gives 40 % more landmarks than mutual NN on the synthetic building,
-    # and 6 % instead of 20 % of them more than 0.3 m off any surface.
+    # models (names from unav_ros.models). The matcher is stored in the map for the
+    # localizer's cascade and links the landmarks with pair_matching 'matcher' (preset
+    # accurate): over co-visible pairs LighterGlue gives 50 % more triangulated landmarks
+    # than guided matching on the small synthetic building, 5 % instead of 11 % of them
+    # more than 0.3 m off any surface, for 8x the matching time.
     extractor: str = 'xfeat'
     extractor_conf: Dict[str, Any] = field(default_factory=dict)
     matcher: str = 'lighterglue'

@@ -37,7 +37,8 @@ from unav_ros.mapping.plan_landmarks import (add_plan_landmarks, metres_per_unit
 from unav_ros.mapping.slicing import (OrbCounter, view_intrinsics, view_name, view_offsets_deg,
                                       view_pose, ViewSlicer)
 from unav_ros.mapping.stages import Progress, StageRecorder
-from unav_ros.mapping.triangulation import select_pairs, triangulate_matches, verified_matches
+from unav_ros.mapping.triangulation import (select_pairs, triangulate_matches,
+                                            TriangulationResult, verified_matches)
 from unav_ros.models import (EXTRACTORS, Features, get_extractor, get_global_descriptor,
                              get_matcher, MATCHERS)
 from unav_ros.models.torch_setup import available_cpus
@@ -151,12 +152,10 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
     with rec.stage('pairs'):
         pairs = landmark_pairs(config, views, boundaries, T)
     with rec.stage('matches') as report:
-        matches = _cached_matches(config, pairs, feats, feature_keys, views, matcher, cache,
-                                  report)
+        matches, matches_key = _cached_matches(config, pairs, feats, feature_keys, views,
+                                               matcher, cache, report)
     with rec.stage('landmarks') as report:
-        tri = triangulate_matches([f.keypoints for f in feats], views.cam_to_world,
-                                  views.intrinsics, matches, config.max_reprojection_px,
-                                  config.min_triangulation_angle_deg, report)
+        tri = _cached_landmarks(config, feats, views, matches, matches_key, cache, report)
     err = tri.reprojection_errors_px
     summary['landmarks'] = {
         'count': len(tri.landmarks_xyz), 'pairs': len(pairs), 'matched_pairs': len(matches),
@@ -227,11 +226,12 @@ def _cached_matches(config: MapConfig, pairs: np.ndarray, feats: list, feature_k
                'matcher': None if guided else matcher.describe_model(),
                'code': build_cache.source_digest('models', 'mapping/triangulation.py')}
     keypoints = [f.keypoints for f in feats]
-    matches, todo, keys = {}, [], {}
+    matches, todo, keys, every = {}, [], {}, []
     for i, j in pairs:
         key = build_cache.digest(feature_keys[i], feature_keys[j], views.cam_to_world[i],
                                  views.cam_to_world[j], views.intrinsics[i],
                                  views.intrinsics[j], options)
+        every.append(key)
         entry = cache.get('matches', key)
         if entry is None:
             todo.append((i, j))
@@ -250,7 +250,30 @@ def _cached_matches(config: MapConfig, pairs: np.ndarray, feats: list, feature_k
                              on_pair=lambda ij, m: cache.put('matches', keys[ij], indices=m),
                              workers=config.workers or available_cpus())
     matches.update(found)
-    return dict(sorted(matches.items()))
+    return dict(sorted(matches.items())), build_cache.digest([int(p) for p in pairs.ravel()],
+                                                             every)
+
+
+def _cached_landmarks(config: MapConfig, feats: list, views: Views, matches: Dict,
+                      matches_key: str, cache: BuildCache, report) -> TriangulationResult:
+    """Return the triangulated landmarks, from the cache when the matches did not change."""
+    keypoints = [f.keypoints for f in feats]
+    key = build_cache.digest(matches_key, views.cam_to_world, views.intrinsics,
+                             config.max_reprojection_px, config.min_triangulation_angle_deg,
+                             build_cache.source_digest('mapping/triangulation.py'))
+    entry = cache.get('landmarks', key)
+    if entry is not None:
+        ids = np.split(entry['ids'], np.cumsum([len(k) for k in keypoints])[:-1])
+        counts = entry['counts']
+        return TriangulationResult(entry['xyz'], ids, entry['errors'], int(counts[0]),
+                                   int(counts[1]), int(counts[2]))
+    tri = triangulate_matches(keypoints, views.cam_to_world, views.intrinsics, matches,
+                              config.max_reprojection_px, config.min_triangulation_angle_deg,
+                              report)
+    cache.put('landmarks', key, xyz=tri.landmarks_xyz, errors=tri.reprojection_errors_px,
+              ids=np.concatenate(tri.landmark_ids) if tri.landmark_ids else np.zeros(0, int),
+              counts=np.array([tri.num_pairs, tri.num_verified_matches, tri.num_tracks]))
+    return tri
 
 
 def landmark_pairs(config: MapConfig, views: Views, boundaries_px: np.ndarray,
