@@ -22,16 +22,28 @@ class StageProgress:
     def __init__(self, stream: Optional[TextIO] = None, interval_s: float = 5.0,
                  write: Optional[Callable[[str], None]] = None, tty: Optional[bool] = None,
                  unit: str = 'it'):
-        self.stream = stream if stream is not None else sys.stderr
+        self._stream = stream
         self.interval_s = float(interval_s)
         self.unit = unit
         self._write = write
-        isatty = getattr(self.stream, 'isatty', None)
-        self.tty = (write is None and bool(isatty and isatty())) if tty is None else tty
+        self._tty = tty
         self._bars: Dict[str, tqdm] = {}
         self._started: Dict[str, float] = {}
         self._last: Dict[str, float] = {}
         self.lines = 0
+
+    @property
+    def stream(self) -> TextIO:
+        """Return the stream written to: the given one, else the current ``sys.stderr``."""
+        return self._stream if self._stream is not None else sys.stderr
+
+    @property
+    def tty(self) -> bool:
+        """Return whether bars are drawn (a terminal stream and no ``write``)."""
+        if self._tty is not None:
+            return self._tty
+        isatty = getattr(self.stream, 'isatty', None)
+        return self._write is None and bool(isatty and isatty())
 
     def __call__(self, stage: str, done: int, total: int) -> None:
         """Report ``done`` of ``total`` for ``stage`` (total 0: unknown)."""
