@@ -34,8 +34,9 @@ class MapConfig:
     destinations: Optional[Path] = None
     site: str = ''
     floor: str = ''
-    # slicing and view selection (paper: theta 20 deg, FOV 75 deg, 640x360, >= 100 ORB; a view
-    # every 30 degrees localizes as well on the synthetic building, in 2/3 of the build)
+    # slicing and view selection (paper: theta 20 deg, FOV 75 deg, 640x360, >= 100 ORB; here a
+    # view every 30 degrees, the spacing of the synthetic building's accuracy map since
+    # before presets: 2/3 of the views of theta 20; theta 20 itself was not compared)
     frame_step: int = 1
     alpha: int = 1
     beta: int = 1
