@@ -67,9 +67,11 @@ def accuracy_map(small_site, tmp_path_factory) -> Path:
     """
     Return the default-models map of ``small_site`` (the localization accuracy map).
 
-    Built with preset ``default`` (``unav_ros.mapping.presets``: XFeat, a view every
-    30 degrees, co-visible pairs, guided matching); a few minutes on two cores, once
-    per session, reused from ``$UNAV_MAP_CACHE`` when that is set.
+    Built with preset ``accurate`` (``unav_ros.mapping.presets``: XFeat, a view every
+    30 degrees, LighterGlue over parallel pairs); about 17 minutes on two cores, once
+    per session, reused from ``$UNAV_MAP_CACHE`` when that is set. (The faster
+    ``default`` preset lost the closed-loop trial's traveller at a door in a clean-clone
+    run.)
     """
     import os
     import torch
@@ -80,6 +82,6 @@ def accuracy_map(small_site, tmp_path_factory) -> Path:
     threads = torch.get_num_threads()
     torch.set_num_threads(available_cpus())
     try:
-        return cached_map(small_site, root, 'default')
+        return cached_map(small_site, root, 'accurate')
     finally:
         torch.set_num_threads(threads)

@@ -72,7 +72,7 @@ def add_site_arguments(parser) -> None:
     parser.add_argument('--size', default='small', help='site size (small)')
     parser.add_argument('--cache', default=str(Path.home() / '.cache' / 'unav_ros' / 'bench'),
                         help='where sites and maps are built once (default %(default)s)')
-    parser.add_argument('--preset', default='default', choices=('quick', 'default', 'accurate'),
+    parser.add_argument('--preset', default='accurate', choices=('quick', 'default', 'accurate'),
                         help='map build preset (unav map build --preset; default %(default)s)')
     parser.add_argument('--quick', dest='preset', action='store_const', const='quick',
                         help='the same as --preset quick (the ORB test map)')

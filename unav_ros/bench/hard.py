@@ -4,7 +4,7 @@
 For each seed (``--seeds``, default 0) the site of ``--sim-config`` (default 'hard':
 plain walls, furniture, lighting changes, sparse panoramas, look-alike rooms; see
 :mod:`unav_ros.sim.options`) and its default-models map (XFeat, LighterGlue landmarks,
-a view every 30 degrees; preset ``default`` of ``unav_ros.mapping.presets``) are built
+a view every 30 degrees; preset ``accurate`` of ``unav_ros.mapping.presets``) are built
 once under ``--cache`` (``--map`` names ready maps instead, one per seed), and the
 site's query photos are localized on that one map with each matching case
 (``--cases``):
@@ -189,7 +189,7 @@ def site_and_map(cache: Path, seed: int, size: str, sim_config: str,
             cached_site(cache / 'sim', seed=seed, size=size, config=sim_config))
     if map_dir:
         return site, Path(map_dir)
-    return site, cached_map(site, cache / 'maps', 'default')
+    return site, cached_map(site, cache / 'maps', 'accurate')
 
 
 def run(args: argparse.Namespace) -> int:

@@ -34,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--cache', type=Path, default=DEFAULT_CACHE,
                         help='cache of the synthetic building, map and bag (as unav demo)')
     parser.add_argument('--quick-map', action='store_true',
-                        help='the ORB test map instead of the default XFeat map (as unav demo)')
+                        help='the ORB test map instead of the XFeat map (as unav demo)')
     parser.add_argument('--runs', type=int, default=1, help='passes over the walk')
     parser.add_argument('--out', type=Path, default=None, help='logs folder')
     parser.add_argument('--domain-id', type=int, default=random.randint(1, 100))

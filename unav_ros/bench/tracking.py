@@ -182,7 +182,7 @@ def site_and_map(args, seed: int) -> Tuple[Path, Path]:
     from unav_ros.sim import cached_site
     site_dir = cached_site(args.cache / 'sim', seed=seed, size=args.size,
                            config=getattr(args, 'sim_config', 'default'))
-    return site_dir, cached_map(site_dir, args.cache / 'maps', 'default')
+    return site_dir, cached_map(site_dir, args.cache / 'maps', 'accurate')
 
 
 def map_walls(args, seed: int):

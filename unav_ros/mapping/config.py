@@ -67,7 +67,7 @@ class MapConfig:
     # how a pair is matched: 'guided', mutual nearest descriptors among the keypoints
     # within epipolar_px of the epipolar line of the known poses (with Lowe's ratio
     # guided_ratio inside that band); 'matcher', the configured matcher (e.g.
-    # LighterGlue), its matches then kept within epipolar_px
+    # LighterGlue), its matches then kept within epipolar_px (preset accurate)
     pair_matching: str = 'guided'
     guided_ratio: float = 0.9
     # processes for guided matching (0: one per available CPU; a learned matcher runs in

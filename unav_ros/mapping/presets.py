@@ -23,15 +23,17 @@ PRESETS: Dict[str, Dict[str, Any]] = {
     # XFeat, a view every 30 degrees, pairs by co-visibility of the floor plan's walls,
     # matched by mutual nearest descriptors along the known poses' epipolar lines.
     'default': {},
-    # the default's views and pairs, matched by LighterGlue: the learned matcher costs about
-    # 0.45 s a pair on this 2-core CPU against 0.05 s
-    'accurate': {'pair_matching': 'matcher'},
+    # the pipeline before co-visible pairs: LighterGlue over the most parallel views of the
+    # 6 nearest frames. 7x slower than the default, but more accurate over seeds (small
+    # building seed 1: 28/30 photos within 1 m against 25/30); the accuracy map of the tests,
+    # the closed-loop demo and trials
+    'accurate': {'pairing': 'parallel', 'pair_matching': 'matcher'},
 }
 
 PRESET_HELP = {
     'quick': 'ORB, 6 views per panorama, mutual NN: for tests and trying things',
     'default': 'XFeat, 12 views per panorama, co-visible pairs, guided matching',
-    'accurate': 'the default with LighterGlue matching (about 9x slower)',
+    'accurate': 'LighterGlue over parallel pairs, the pipeline before (about 7x slower)',
 }
 
 

@@ -77,7 +77,7 @@ def prepare(cache: Path, seed: int, size: str, which: str):
     from unav_ros.mapping.sim_maps import cached_map
     from unav_ros.sim import cached_site, load_site
     site_dir = cached_site(cache / 'sim', seed=seed, size=size)
-    preset = 'default' if which == 'full' else 'quick'
+    preset = 'accurate' if which == 'full' else 'quick'
     print(f'[trial] map of {site_dir.name} ({which}: preset {preset}); built once, then cached',
           flush=True)
     map_dir = cached_map(site_dir, cache / 'maps', preset)
