@@ -62,24 +62,11 @@ def parse_variant(text: str) -> Tuple[str, Dict[str, Any]]:
     return name, overrides
 
 
-def per_view(landmark_ids, limit: int = None) -> Dict[str, float]:
-    """Return min / p10 / median landmarks per view (ids below ``limit`` only, if given)."""
-    counts = []
-    for ids in landmark_ids:
-        ids = np.asarray(ids)
-        keep = ids >= 0 if limit is None else (ids >= 0) & (ids < limit)
-        counts.append(int(keep.sum()))
-    c = np.array(counts)
-    return {'min': int(c.min()), 'p10': float(np.percentile(c, 10)),
-            'median': float(np.median(c)), 'under_20': int((c < 20).sum())}
-
-
 def bench_variant(site: Path, preset: str, overrides: Dict[str, Any], repeat: int,
                   limit: int) -> Dict[str, Any]:
     """Build one variant ``repeat`` times from scratch; localize the queries on the last."""
     from unav_ros.bench.synthetic import localize_queries, read_queries, row_figures
     from unav_ros.localization.localizer import Localizer
-    from unav_ros.mapfile import load_map
     from unav_ros.mapping.pipeline import build_map
     from unav_ros.mapping.presets import preset_options
     from unav_ros.mapping.sim_maps import site_map_config
@@ -93,14 +80,13 @@ def bench_variant(site: Path, preset: str, overrides: Dict[str, Any], repeat: in
             summary = build_map(site_map_config(site, tmp / 'map', **options))
             summary['total_s'] = time.perf_counter() - start
             runs.append(summary)
-        data = load_map(tmp / 'map', with_features=True)
-        ids = [data.features[i].landmark_ids for i in range(len(data.views))]
-        triangulated = summary['landmarks']['count'] - (summary.get('plan_landmarks') or
-                                                        {}).get('added', 0)
         queries = read_queries(site)[:limit or None]
         samples, _ = localize_queries(Localizer.from_map_dir(tmp / 'map'), site, queries)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    # landmarks per view as the build counted them: triangulated, then with the plan's
+    triangulated = summary['landmarks']['per_view']
+    plan = summary.get('plan_landmarks') or {}
     seconds = {r['stage']: [] for r in runs[0]['stages']}
     for run_ in runs:
         for r in run_['stages']:
@@ -109,8 +95,10 @@ def bench_variant(site: Path, preset: str, overrides: Dict[str, Any], repeat: in
             'total_s': float(np.median([r['total_s'] for r in runs])),
             'stage_s': {k: float(np.median(v)) for k, v in seconds.items()},
             'peak_mb': max(r['peak_rss_mb'] for run_ in runs for r in run_['stages']),
-            'landmarks': summary['landmarks']['count'], 'triangulated': triangulated,
-            'per_view_triangulated': per_view(ids, triangulated), 'per_view_all': per_view(ids),
+            'landmarks': summary['landmarks']['count'],
+            'triangulated': summary['landmarks']['count'] - plan.get('added', 0),
+            'per_view_triangulated': triangulated,
+            'per_view_all': plan.get('per_view', triangulated),
             **row_figures(samples)}
 
 

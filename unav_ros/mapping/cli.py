@@ -94,8 +94,9 @@ def add_build_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--ceiling-height-m', type=float,
                    help='the ceiling height over the floor, for ceiling landmarks (default 0: '
                    'none; a fitted ceiling is fooled by signs over doors)')
-    p.add_argument('--cache-dir', help='work cache of features, global descriptors and '
-                   'matches, so that a re-run redoes only what changed (default: OUT.cache)')
+    p.add_argument('--cache-dir', help='work cache of features, global descriptors, '
+                   'matches and landmarks, so that a re-run redoes only what changed '
+                   '(default: OUT.cache)')
     p.add_argument('--no-cache', action='store_true', help='keep no work cache')
     p.add_argument('--device', default='',
                    help="the models' device for the build, e.g. cuda (for the models that "

@@ -6,7 +6,7 @@ map-maker would: the TUM trajectory as poses, a few frames clicked on the floor
 plan as correspondences (taken from the site's ``poses.csv``), the site's
 destinations. :func:`cached_map` builds such a map once per code version, preset
 and options under a cache directory (tests: ``$UNAV_MAP_CACHE``): the tests' map
-is preset ``quick``, the accuracy map ``default``.
+is preset ``quick``, the accuracy map ``accurate``.
 """
 
 import csv
