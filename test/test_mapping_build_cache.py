@@ -106,3 +106,17 @@ def test_presets_are_valid_listed_and_overridden_by_explicit_options(capsys):
         _parse('--preset', 'fastest')
     with pytest.raises(ValueError, match='presets: quick, default, accurate'):
         preset_options('fastest')
+
+
+def test_device_and_runtime_reach_only_the_models_that_take_them():
+    """--device / --runtime fill a model's conf where it has the key and the conf lacks it."""
+    from unav_ros.mapping.pipeline import _runtime_conf
+    from unav_ros.models import EXTRACTORS, MATCHERS
+    assert _runtime_conf(EXTRACTORS, 'xfeat', {}, 'cuda', 'onnxruntime') == \
+        {'device': 'cuda', 'runtime': 'onnxruntime'}
+    assert _runtime_conf(EXTRACTORS, 'orb', {}, 'cuda', 'onnxruntime') == {}
+    assert _runtime_conf(MATCHERS, 'mnn', {}, 'cuda', '') == {}
+    assert _runtime_conf(MATCHERS, 'lighterglue', {'device': 'cpu'}, 'cuda', '') == \
+        {'device': 'cpu'}
+    assert config_from_args(_parse('--device', 'cuda', '--runtime', 'onnxruntime')).device == \
+        'cuda'
