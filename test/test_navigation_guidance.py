@@ -128,11 +128,14 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # steps are said from where the walker will be when the sentence ends (this one
         # walks on at 1 m/s): 4 m further west, 49 feet back to the branch
         '!You are going the wrong way. Turn around, then walk 49 feet',
-        # the turn is the traveller's to make where the look-ahead said: none is said at
-        # the corner (test_navigation_steps), and 1 m past where it was due, a re-plan
+        # the turn is the traveller's to make where the look-ahead said (counted from
+        # where the sentence ends, 2.25 m on at 1 m/s): none is said at the corner
+        # (test_navigation_steps); 1 m past where it was due, the turn is said
         'In 12 feet, turn right',
-        # 2 m past the branch, walking on east: back round its corner
-        "!You are off the route. New route: Sharp right to 5 o'clock, then walk 3 feet",
+        "Sharp right to 5 o'clock, then walk 7 feet",
+        # walking on east regardless, 3 m past the branch: a re-plan, said from where the
+        # walker will be when it ends (4 m further east)
+        '!You are off the route. New route: Turn around, then walk 22 feet',
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
         # found again: the current step from the new heading, at once: back west to
         # the branch's mouth
@@ -273,6 +276,45 @@ def test_a_route_starts_only_when_two_poses_agree(planner):
     [p] = g.update_pose(*px(4.8, 0), 0.0, 2.0)          # these two agree (within 1 m)
     assert p.text.startswith('Route to Room 110, ')
     assert g.route.points_px[0] == pytest.approx(px(4.8, 0))
+
+
+def test_a_look_ahead_counts_from_where_its_sentence_ends(planner):
+    """Walking at 1 m/s, the spoken distance plus the walk while it is said reach the turn."""
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1))
+    w = Walker(g)
+    w.walk(2.0, 0.0, 0.0)
+    w._keep(g.set_destination('Room 101', w.t))
+    corner_m = g.legs[1].start_m
+    for x in np.arange(3.0, 12.1, 0.5):
+        w.t += 0.5
+        said = [p for p in g.update_pose(*px(x, 0.0), 0.0, w.t) if p.kind == 'look_ahead']
+        if said:
+            break
+    [ahead] = said
+    feet = int(ahead.text.split()[1])
+    spoken_s = len(ahead.text.split()) * 0.45   # guidance.SECONDS_PER_WORD
+    # the walker is at g.progress_m when it is said and walks spoken_s more at 1 m/s;
+    # within rounding to a foot, plus the 0.5 m the pose steps by
+    # (said from where it stands, the words sent it 2.25 m past the corner)
+    assert g.progress_m + spoken_s + feet * 0.3048 == pytest.approx(corner_m, abs=0.65)
+
+
+def test_a_corner_reached_before_the_last_step_is_walked_waits_for_it(planner):
+    """A step said just short of a corner is not followed at once by the corner's turn."""
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1, look_ahead_m=0.0,
+                                         **EXACT_TURNS))
+    g.update_pose(*px(2.0, 0.0), 0.0, 0.0)
+    g.set_destination('Room 101', 0.0)
+    due_m = g.legs[1].start_m - g.config.turn_radius_m     # the turn is said from here on
+    heading = g.legs[0].heading_deg
+    assert g.update_pose(*g._point_at(due_m - 0.1), heading, 20.0) == []   # standing
+    [step] = g.next_step(30.0)                             # asked: the rest of the leg
+    assert g._leg == 0 and 'walk' in step.text.lower(), step.text
+    # 0.2 m on, past where the turn is due, while that step is still being said: no
+    # second step on top of it (it was said at once, and turned on top of the first)
+    assert g.update_pose(*g._point_at(due_m + 0.1), heading, 31.0) == []
+    [turn] = g.update_pose(*g._point_at(due_m + 0.7), heading, 40.0)   # walked on: the turn
+    assert g._leg == 1 and 'right' in turn.text.lower(), turn.text
 
 
 def test_route_start_is_not_replaced_in_the_speech_queue_by_the_next_step(planner):

@@ -112,6 +112,19 @@ def test_look_ahead_lost_waiting_and_failing_sentences():
     assert tr.mode == DONE and tr.failed
 
 
+def test_a_look_ahead_heard_while_walking_ends_the_walk_where_it_says():
+    tr = Traveller(WALLS, 1.0, 1.0, 0.0, EXACT)
+    _say(tr, wording.turn_then_walk(12, 26 * 0.3048), 0.0)    # 'Walk straight ahead 26 feet'
+    t = _walk(tr, 2.0)                                         # 2 m on, 5.9 m still to walk
+    x = tr.x_m
+    _say(tr, wording.look_ahead(10 * 0.3048, 9), t)           # 'In 10 feet, turn left'
+    _walk(tr, 8.0, t)
+    # the newest sentence wins: 10 feet from where it was heard, then the turn, not the
+    # rest of the 26 feet first
+    assert tr.x_m == pytest.approx(x + 10 * 0.3048, abs=1e-6)
+    assert tr.heading_deg == pytest.approx(270.0) and tr.mode == WAIT
+
+
 def test_config_is_checked():
     with pytest.raises(ValueError, match='pace_mps'):
         Traveller(WALLS, 1.0, 1.0, 0.0, TravellerConfig(pace_mps=0.0))

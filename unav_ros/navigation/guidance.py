@@ -38,6 +38,7 @@ SAFE_MARGIN_M = 0.5   # a spoken step ends this far before the wall it points at
 MIN_STEP_M = 0.5      # the shortest step said
 STEP_DONE_M = 0.3     # a step is walked when the traveller is this close to its length
 STILL_M = 0.1         # and has moved less than this since the previous pose
+STILL_DEG = 10.0      # nor turned more than this
 NEAR_DEG = 40.0       # a step's clock hour is this close to the wanted direction (or walled)
 SECONDS_PER_WORD = 0.45   # a spoken sentence's length (espeak-ng at 160 wpm: 0.375) + latency
 STEP_SENTENCE_S = 9 * SECONDS_PER_WORD   # "Turn left to 10 o'clock, then walk 12 feet"
@@ -157,6 +158,7 @@ class Guidance:
         self._now = -math.inf   # the time of the latest input
         self._previous_px: Optional[np.ndarray] = None   # the pose before the latest
         self._previous_t = -math.inf   # and its time
+        self._previous_heading: Optional[float] = None   # and its heading
         self._pose_t = -math.inf   # the time of the latest pose
         self._field: Optional[GoalField] = None   # the walk left to the route's end
 
@@ -258,6 +260,7 @@ class Guidance:
             return self._lost_after(self.imprecise, now)
         self.imprecise = 0
         self._previous_px, self._previous_t = self.position_px, self._pose_t
+        self._previous_heading = self.heading_deg
         self.position_px = np.array([x_px, y_px], dtype=np.float64)
         self._pose_t = now
         self.heading_deg = float(heading_deg)
@@ -402,21 +405,30 @@ class Guidance:
             self._leg = reached
             return [self._step(step)]
         k = self._leg + 1
-        if k < len(self.legs) and k not in self._look_ahead_said and \
-                self.legs[k - 1].length_m > cfg.look_ahead_m + cfg.turn_radius_m and \
-                self.legs[k].start_m - along <= cfg.look_ahead_m:
-            self._look_ahead_said.add(k)
-            hour = relative_hour(self.legs[k - 1].heading_deg, self.legs[k].heading_deg)
-            prompt = Prompt(wording.look_ahead(self.legs[k].start_m - along, hour, cfg.units),
-                            kind='look_ahead')
-            # a traveller standing when told 'in 10 feet, turn left' walks the 10 feet: the
-            # next step is due once that is walked (said at once, a second step sent a
-            # closed-loop traveller on from where the look-ahead's walk had taken it)
-            self._walk_from, self._walk_m = None, self.legs[k].start_m - along
-            self._walk_start_s = self._now + SECONDS_PER_WORD * len(prompt.text.split())
-            self._look_ahead_walk = True
-            return [prompt]
-        return []
+        if k >= len(self.legs) or k in self._look_ahead_said or self._held_turn or \
+                self.legs[k - 1].length_m <= cfg.look_ahead_m + cfg.turn_radius_m:
+            # (a held turn: the last look-ahead's turn is not made yet; the next look-ahead,
+            # said at its corner, replaced it and the traveller walked on past it)
+            return []
+        hour = relative_hour(self.legs[k - 1].heading_deg, self.legs[k].heading_deg)
+        # 'In 10 feet' counts from where the sentence ends: a traveller walking on while it
+        # is spoken (2 s, 2 m) turned that much past the corner (closed-loop trials, perfect
+        # localizer: past the door the route turns into, or into the corridor's end wall)
+        words = len(wording.look_ahead(cfg.look_ahead_m, hour, cfg.units).split())
+        left_m = self.legs[k].start_m - along - self._ahead_when_heard(SECONDS_PER_WORD * words)
+        if left_m > cfg.look_ahead_m:
+            return []
+        self._look_ahead_said.add(k)
+        if left_m < cfg.turn_radius_m:
+            return []   # at the corner by the time it is heard: the turn itself is said there
+        prompt = Prompt(wording.look_ahead(left_m, hour, cfg.units), kind='look_ahead')
+        # a traveller standing when told 'in 10 feet, turn left' walks the 10 feet: the
+        # next step is due once that is walked (said at once, a second step sent a
+        # closed-loop traveller on from where the look-ahead's walk had taken it)
+        self._walk_from, self._walk_m = None, left_m
+        self._walk_start_s = self._now + SECONDS_PER_WORD * words
+        self._look_ahead_walk = True
+        return [prompt]
 
     def _word_step(self, k: int, along: float) -> _Step:
         """
@@ -437,8 +449,8 @@ class Guidance:
         finally:
             self.position_px = here
 
-    def _ahead_when_heard(self) -> float:
-        """Return how far (m) the traveller walks on while a step is spoken (0: standing)."""
+    def _ahead_when_heard(self, spoken_s: float = STEP_SENTENCE_S) -> float:
+        """Return how far (m) the traveller walks on while ``spoken_s`` of speech is said."""
         dt = self._pose_t - self._previous_t
         if self._previous_px is None or not 0 < dt <= MAX_POSE_GAP_S:
             return 0.0
@@ -446,7 +458,7 @@ class Guidance:
         speed = float(np.linalg.norm(self.position_px - self._previous_px)) * mpp / dt
         if speed < MIN_WALKING_MPS:
             return 0.0
-        ahead = min(speed, MAX_WALKING_MPS) * STEP_SENTENCE_S
+        ahead = min(speed, MAX_WALKING_MPS) * spoken_s
         if self._walk_m is not None and self._walk_from is not None:
             walked = float(np.linalg.norm(self.position_px - self._walk_from)) * mpp
             ahead = min(ahead, max(self._walk_m - walked, 0.0))   # the last step ends there
@@ -627,6 +639,10 @@ class Guidance:
         prompt = prompt or Prompt(step.text)
         self._last_step = prompt
         self._look_ahead_walk = self._held_turn = False
+        # where it was said: a turn reached before it is walked is not said on top of it
+        # (from the heading it is about to leave; a walked step's next step kept the
+        # progress of the turn before, and the next pose said a second turn at once)
+        self._step_along = self.progress_m
         # the traveller starts walking when the sentence ends: from then on it counts
         self._walk_from = None
         self._walk_m = step.walk_m
@@ -657,9 +673,14 @@ class Guidance:
             return False
         mpp = self.planner.meters_per_pixel
         moved = float(np.linalg.norm(self.position_px - self._walk_from)) * mpp
-        # and stands there: a pose of a traveller still walking is already behind them
+        # and stands there: a pose of a traveller still walking is already behind them, and
+        # one still turning (the turn of 'in 10 feet, turn left') has a heading about to
+        # change ('walk straight ahead' said mid-turn walked a closed-loop traveller into
+        # the wall it was turning away from)
         still = self._previous_px is not None and \
-            float(np.linalg.norm(self.position_px - self._previous_px)) * mpp < STILL_M
+            float(np.linalg.norm(self.position_px - self._previous_px)) * mpp < STILL_M and \
+            self._previous_heading is not None and \
+            abs(wrap_deg(self.heading_deg - self._previous_heading)) < STILL_DEG
         return still and moved >= max(self._walk_m - STEP_DONE_M, 0.5 * self._walk_m)
 
     def _say(self, prompts: List[Prompt], now: float) -> List[Prompt]:

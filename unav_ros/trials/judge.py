@@ -13,7 +13,9 @@ A prompt is wrong when, at the moment it started to be spoken:
   a block of rooms two ways can be equally short, and the planner's choice flips
   between them with a few centimetres of the start;
 * its look-ahead names a turn that the true route does not make within
-  ``window_m`` of the spoken distance (the turn's angle within ``angle_tol_deg``);
+  ``window_m`` of the spoken distance (the turn's angle within ``angle_tol_deg``),
+  from the true pose where the sentence ends: the distance counts from there, as
+  the traveller hears it (:mod:`unav_ros.trials.runner`);
 * it says "off the route" or "wrong way" while the true pose was on the route
   being followed (within ``on_route_m``) and heading along it (within
   ``angle_tol_deg``);

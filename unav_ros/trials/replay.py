@@ -51,7 +51,10 @@ def score_replay(site, planner, spoken: Sequence[Dict[str, Any]],
         except UnknownSentence:
             unknown += 1
             continue
-        verdict = judge.judge(heard, pose_at(start),
+        # a look-ahead's distance counts from where its sentence ends (runner.TrialRun)
+        said_at = start + float(s.get('duration_s', 0.0)) if heard.kind == 'look_ahead' \
+            else start
+        verdict = judge.judge(heard, pose_at(said_at),
                               route_before(routes, start) if heard.kind in REPLAN_KINDS
                               else None, route_at(routes, start))
         judged.append({'start_s': round(start, 3),

@@ -227,7 +227,7 @@ class TrialRun:
         self.camera_rng = np.random.default_rng([spec.seed, spec.index, 11])
         self.t = 0.0
         self.utterances: List[Utterance] = []
-        self.heard_queue: List[tuple] = []  # (end_s, Heard)
+        self.heard_queue: List[tuple] = []  # (end_s, Heard, Utterance)
         self.fixes: List[List[float]] = []
         self.raw_fixes: List[List[float]] = []   # frame stamp, x_m, y_m, heading, sigma m
         self.answers: List[Dict[str, Any]] = []  # per frame: what the localizer's status said
@@ -442,23 +442,32 @@ class TrialRun:
                 self.unknown.append(text)
                 LOG.error('the traveller does not understand %r', text)
                 continue
-            previous = None
-            if heard.kind in REPLAN_KINDS:
-                previous = route_before(self.routes, start)
-            verdict = self.judge.judge(heard, self.true_pose(), previous,
-                                       route_at(self.routes, start))
-            self.utterances.append(Utterance(round(start, 3), round(end, 3), text, heard.kind,
-                                             round(self.traveller.x_m, 3),
-                                             round(self.traveller.y_m, 3), verdict.judged,
-                                             verdict.wrong, verdict.reason))
-            self.heard_queue.append((end, heard))
+            utterance = Utterance(round(start, 3), round(end, 3), text, heard.kind,
+                                  round(self.traveller.x_m, 3), round(self.traveller.y_m, 3),
+                                  False, False, '')
+            self.utterances.append(utterance)
+            if heard.kind != 'look_ahead':
+                self._judge(utterance, heard, start)
+            self.heard_queue.append((end, heard, utterance))
             self.traveller.notice_speech(self.t)
         self.heard_queue.sort(key=lambda h: h[0])
         while self.heard_queue and self.heard_queue[0][0] <= self.t + 1e-9:
-            end, heard = self.heard_queue.pop(0)
+            end, heard, utterance = self.heard_queue.pop(0)
+            if heard.kind == 'look_ahead':
+                # 'in 10 feet' counts from where the traveller hears the sentence end (as
+                # the traveller acts on it): judged from the true pose there
+                self._judge(utterance, heard, utterance.start_s)
             if heard.kind == 'arrived' and self.arrived_s is None:
                 self.arrived_s = end
             self.traveller.hear(heard, self.t)
+
+    def _judge(self, utterance: Utterance, heard, start: float) -> None:
+        """Fill ``utterance``'s verdict: ``heard`` against the true pose now."""
+        previous = route_before(self.routes, start) if heard.kind in REPLAN_KINDS else None
+        verdict = self.judge.judge(heard, self.true_pose(), previous,
+                                   route_at(self.routes, start))
+        utterance.judged, utterance.wrong = verdict.judged, verdict.wrong
+        utterance.reason = verdict.reason
 
     # --- the result ------------------------------------------------------------------
 

@@ -13,8 +13,10 @@ What it does with each understood sentence (:mod:`unav_ros.trials.grammar`):
 * a walk ("... then walk 24 feet") walks at ``pace_mps`` for the spoken distance
   times a length error (log-normal, ``distance_spread``), the heading drifting by
   ``drift_deg_per_sqrt_m``;
-* a look-ahead ("In 10 feet, turn left") keeps walking at least that far, then makes
-  the turn and waits;
+* a look-ahead ("In 10 feet, turn left") walks that far from where it is heard, then
+  makes the turn and waits: the newest sentence wins, so a walk still under way from
+  the step before ends there too (told "walk 41 feet" and then, 29 feet on, "in 12
+  feet, turn left", a person turns 12 feet on, not after the 41);
 * "I cannot see where you are" stops and turns slowly (``slow_turn_dps``) until the
   next sentence starts (a person stops turning to listen);
 * arrival, a stopped camera and the failing sentences stop it.
@@ -158,16 +160,13 @@ class Traveller:
             self._set(STOPPED, now)
             return
         if heard.kind == 'look_ahead':
-            if self.mode not in (WALK, TURN):
-                self._remaining_m = 0.0
-            at = self.walked_m + heard.ahead_m * self._length_factor()
-            self._pending_turn = (heard.turn_deg, at)
-            if self.mode != TURN:
-                self._remaining_m = max(self._remaining_m, at - self.walked_m)
-                self._set(WALK, now)
+            ahead = heard.ahead_m * self._length_factor()
+            self._pending_turn = (heard.turn_deg, self.walked_m + ahead)
+            if self.mode == TURN:
+                self._walk_after_turn = ahead
             else:
-                self._walk_after_turn = max(self._walk_after_turn or 0.0,
-                                            at - self.walked_m)
+                self._remaining_m = ahead
+                self._set(WALK, now)
             return
         if not heard.has_step:   # waiting for a position: stand still
             if self.mode in (TURN_SLOWLY, STOPPED):
