@@ -128,10 +128,11 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # steps are said from where the walker will be when the sentence ends (this one
         # walks on at 1 m/s): 4 m further west, 49 feet back to the branch
         '!You are going the wrong way. Turn around, then walk 49 feet',
-        # the turn is the traveller's to make where the look-ahead said (counted from
-        # where the sentence ends, 2.25 m on at 1 m/s): none is said at the corner
-        # (test_navigation_steps); 1 m past where it was due, the turn is said
-        'In 12 feet, turn right',
+        # the turn is the traveller's to make where the look-ahead said: not said while
+        # the re-plan is still being spoken, and counted from where it ends (2.25 m on
+        # at 1 m/s); none is said at the corner (test_navigation_steps); 1 m past where
+        # it was due, the turn is said
+        'In 8 feet, turn right',
         "Sharp right to 5 o'clock, then walk 7 feet",
         # walking on east regardless, 3 m past the branch: a re-plan, said from where the
         # walker will be when it ends (4 m further east)

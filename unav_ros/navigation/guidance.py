@@ -406,9 +406,12 @@ class Guidance:
             return [self._step(step)]
         k = self._leg + 1
         if k >= len(self.legs) or k in self._look_ahead_said or self._held_turn or \
+                self._now < self._walk_start_s or \
                 self.legs[k - 1].length_m <= cfg.look_ahead_m + cfg.turn_radius_m:
             # (a held turn: the last look-ahead's turn is not made yet; the next look-ahead,
-            # said at its corner, replaced it and the traveller walked on past it)
+            # said at its corner, replaced it and the traveller walked on past it; and not
+            # while the last step is still being said: heard right after it, the
+            # look-ahead's walk replaced the step's)
             return []
         hour = relative_hour(self.legs[k - 1].heading_deg, self.legs[k].heading_deg)
         # 'In 10 feet' counts from where the sentence ends: a traveller walking on while it
