@@ -138,12 +138,11 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # walker will be when it ends (4 m further east)
         '!You are off the route. New route: Turn around, then walk 22 feet',
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
-        # found again: the current step from the new heading, at once: back west to
-        # the branch's mouth
+        # found again: the current step from the new heading once a second pose agrees
+        # (x = 18, walking west at 1 m/s: said from 4 m on, just past the branch's mouth)
+        "Turn left to 8 o'clock, then walk 5 feet",
+        # this walker is at the corner already facing south: straight ahead, to the room
         'Walk straight ahead 13 feet',
-        # the turn is said within turn_radius_m (0.75 m) of the corner: this walker is
-        # there already facing south, so the step is straight ahead, to the room
-        'Walk straight ahead 18 feet',
         "!You have arrived at Room 101, on your left at 9 o'clock",
     ]
     assert g.replans == 2
@@ -277,6 +276,22 @@ def test_a_route_starts_only_when_two_poses_agree(planner):
     [p] = g.update_pose(*px(4.8, 0), 0.0, 2.0)          # these two agree (within 1 m)
     assert p.text.startswith('Route to Room 110, ')
     assert g.route.points_px[0] == pytest.approx(px(4.8, 0))
+
+
+def test_found_again_the_step_waits_for_a_second_agreeing_pose(planner):
+    """After 'turn slowly', one pose (often wrong, from a camera at a wall) says nothing."""
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1, **EXACT_TURNS))
+    w = Walker(g)
+    w.walk(2.0, 0.0, 0.0)
+    w._keep(g.set_destination('Room 101', w.t))
+    w.fail(3)
+    assert w.said[-1] == '!I cannot see where you are. Please turn slowly.'
+    n = len(w.said)
+    w.walk(20.0, 0.0, 200.0)     # a wrong fix far down the corridor, heading back
+    w.walk(2.0, 0.0, 10.0)       # the next disagrees with it: still nothing said
+    assert w.said[n:] == []
+    w.walk(2.0, 0.0, 15.0)       # this one agrees: the step, from here
+    assert len(w.said) == n + 1 and 'walk' in w.said[-1].lower(), w.said[n:]
 
 
 def test_a_look_ahead_counts_from_where_its_sentence_ends(planner):

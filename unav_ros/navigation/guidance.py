@@ -39,6 +39,7 @@ MIN_STEP_M = 0.5      # the shortest step said
 STEP_DONE_M = 0.3     # a step is walked when the traveller is this close to its length
 STILL_M = 0.1         # and has moved less than this since the previous pose
 STILL_DEG = 10.0      # nor turned more than this
+AGREE_DEG = 30.0      # two poses agree on the heading within this (a slow turn: 10 deg)
 NEAR_DEG = 40.0       # a step's clock hour is this close to the wanted direction (or walled)
 SECONDS_PER_WORD = 0.45   # a spoken sentence's length (espeak-ng at 160 wpm: 0.375) + latency
 STEP_SENTENCE_S = 9 * SECONDS_PER_WORD   # "Turn left to 10 o'clock, then walk 12 feet"
@@ -273,6 +274,11 @@ class Guidance:
             return []
         prompts = self._follow(now)
         if self._lost_said and self.state == NAVIGATING and not prompts:
+            if not self._agrees_with_previous():
+                # one pose after frames that failed (a camera at a wall) is often wrong:
+                # wait for the next to agree (localizer model: 15 of 144 steps said at
+                # once were wrong)
+                return prompts
             # found again after 'turn slowly': say what to do from the new heading now,
             # rather than leave the traveller turning until they ask
             prompts = self._say([self._step(self._word_step(self._leg, self.progress_m))],
@@ -651,6 +657,15 @@ class Guidance:
         self._walk_m = step.walk_m
         self._walk_start_s = self._now + SECONDS_PER_WORD * len(prompt.text.split())
         return prompt
+
+    def _agrees_with_previous(self) -> bool:
+        """Tell whether the pose before, close in time, is near this one (place, heading)."""
+        if self._previous_px is None or not 0 < self._pose_t - self._previous_t <= MAX_POSE_GAP_S:
+            return False
+        d_m = float(np.linalg.norm(self.position_px - self._previous_px)) * \
+            self.planner.meters_per_pixel
+        return d_m <= self.config.start_agree_m and \
+            abs(wrap_deg(self.heading_deg - self._previous_heading)) <= AGREE_DEG
 
     def _walked_past_look_ahead(self) -> bool:
         """Tell whether the traveller walked on past a look-ahead's turn without making it."""

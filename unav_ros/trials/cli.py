@@ -40,9 +40,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--cache', type=Path, default=DEFAULT_CACHE,
                         help=f'where buildings and maps are kept (default {DEFAULT_CACHE})')
     parser.add_argument('--map', choices=MAPS, default='full',
-                        help="'full': the map `unav map build` makes by default (XFeat, a "
-                             'view every 30 deg; about 13 min to build on two cores); '
-                             "'quick': the ORB test map (about 2 min, much noisier fixes)")
+                        help="'full': preset accurate (XFeat + LighterGlue, the map of the "
+                             'accuracy tests; 17-25 min to build on two cores); '
+                             "'quick': preset quick, the ORB test map (seconds, much noisier "
+                             'fixes)')
     parser.add_argument('--localizer', choices=LOCALIZERS, default='nodes',
                         help="'nodes': the real speech, planner and localizer nodes, each "
                              "frame rendered and localized (minutes per trial); 'model': "
