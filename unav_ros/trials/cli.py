@@ -10,12 +10,14 @@ printed as trials finish.
 """
 
 import argparse
+import contextlib
 import csv
 import html
 import io
 import json
 import os
 from pathlib import Path
+import queue
 import random
 import sys
 import threading
@@ -85,6 +87,31 @@ def prepare(cache: Path, seed: int, size: str, which: str):
     return load_site(site_dir), map_dir
 
 
+class DomainPool:
+    """
+    ROS domain ids for trials run at once: one per running trial, never shared.
+
+    Trials of different lengths finish out of order, so a domain cannot follow the
+    trial's index (with two jobs, trials 2 and 4 ran at once in one domain and each
+    heard the other's prompts).
+    """
+
+    def __init__(self, first: int, jobs: int) -> None:
+        """Hold ``jobs`` ids from ``first`` on (wrapping within 1..MAX_DOMAIN_ID)."""
+        self._free = queue.Queue()
+        for j in range(max(1, jobs)):
+            self._free.put(1 + (first - 1 + j) % MAX_DOMAIN_ID)
+
+    @contextlib.contextmanager
+    def domain(self):
+        """Lend a free domain id while the block runs (waits for one)."""
+        d = self._free.get()
+        try:
+            yield d
+        finally:
+            self._free.put(d)
+
+
 def run_batch(site, map_dir: Path, specs, out: Path, domain_id: int, settings,
               echo=print, jobs: int = 1, localizer: str = 'nodes') -> Dict[str, Any]:
     """
@@ -103,6 +130,7 @@ def run_batch(site, map_dir: Path, specs, out: Path, domain_id: int, settings,
 
     out.mkdir(parents=True, exist_ok=True)
     draw_lock, echo_lock = threading.Lock(), threading.Lock()
+    domains = DomainPool(domain_id, jobs)
 
     def one(k_spec):
         k, spec = k_spec
@@ -110,13 +138,13 @@ def run_batch(site, map_dir: Path, specs, out: Path, domain_id: int, settings,
         with echo_lock:
             echo(f'[trial] {spec.name}: to {spec.destination} ({spec.route_m} m)'
                  + (f', deviation {spec.deviation}' if spec.deviation else ''))
-        domain = 1 + (domain_id - 1 + k % max(1, jobs)) % MAX_DOMAIN_ID
         if localizer in ('model', 'perfect'):
             from unav_ros.trials.model_run import run_model_trial
             result = run_model_trial(site, map_dir, spec, out / spec.name, settings,
                                      perfect=localizer == 'perfect')
         else:
-            result = run_trial(site, map_dir, spec, out / spec.name, domain, settings)
+            with domains.domain() as domain:
+                result = run_trial(site, map_dir, spec, out / spec.name, domain, settings)
         dest = site.destination(spec.destination)
         with draw_lock:   # matplotlib's pyplot is not thread-safe
             png = draw_trial(result.to_dict(), site.floorplan_path, site.frame,
