@@ -23,8 +23,8 @@ def test_trials_running_at_once_never_share_a_domain():
                 holding.discard(d)
 
     # lengths that finish out of order: by index parity, trials 2 and 4 shared one
-    threads = [threading.Thread(target=trial, args=(s,)) for s in (0.05, 0.01, 0.3, 0.01,
-                                                                    0.01, 0.05)]
+    lengths = (0.05, 0.01, 0.3, 0.01, 0.01, 0.05)
+    threads = [threading.Thread(target=trial, args=(s,)) for s in lengths]
     for t in threads:
         t.start()
         time.sleep(0.005)
