@@ -57,8 +57,8 @@ GUIDANCE_PARAMETERS = {
     'off_route_m': ('Re-plan when farther than this from the route, metres', (0.0, 50.0)),
     'wrong_way_m': ('Re-plan after walking back this far along the route, metres',
                     (0.0, 50.0)),
-    'look_ahead_m': ("Warn of a turn this far ahead ('In 10 feet, turn left'), m",
-                     (0.0, 50.0)),
+    'look_ahead_m': ("Warn of a turn this far ahead ('In 10 feet, turn left', counted "
+                     'from where the traveller will be when it is heard), m', (0.0, 50.0)),
     'turn_radius_m': ('Announce a turn this close to its corner, metres', (0.0, 10.0)),
     'repeat_interval_s': ('The same prompt is not repeated within this, seconds',
                           (0.0, 600.0)),
