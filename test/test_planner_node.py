@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 import time
 
 from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
@@ -80,6 +81,8 @@ def test_planner_node_guides_to_a_destination(t_map, tmp_path, ros_domain, ros_c
         assert ros_client.wait_for(lambda: cmd_pub.get_subscription_count() > 0, 10)
         cmd_pub.publish(String(data=json.dumps({'command': 'next'})))
         assert ros_client.wait_for(lambda: len(said) >= 5, 10), node.output()
+        # the step is heard when its sentence ends (about 2.3 s): no look-ahead before that
+        time.sleep(2.5)
         # Walk at 20 poses/s (a burst could overrun the depth-10 queues).
         for x in np.arange(3.0, 14.1, 1.0):
             pose_pub.publish(_pose(x, 0.0, 0.0))
@@ -91,18 +94,21 @@ def test_planner_node_guides_to_a_destination(t_map, tmp_path, ros_domain, ros_c
             node.output()
         assert ros_client.wait_for(lambda: routes and not routes[-1].poses, 10)
     assert node.returncode == 0, node.output()
-    assert [s.data for s in said] == [
+    texts = [s.data for s in said]
+    assert texts[:5] == [
         'I do not know Rom 101. Did you mean Room 101 or Room 110?',
         'Going to Room 101. Waiting to see where you are',
         # the comfortable route: 0.6 m from the walls round the branch's corner
         '!Route to Room 101, 70 feet. Walk straight ahead 43 feet',
         '!I cannot see where you are. Please turn slowly.',
         'Walk straight ahead 43 feet',             # {"command": "next"}
-        'In 12 feet, turn right',
-        # the look-ahead's turn is the traveller's to make: this one makes it (south
-        # into the branch) and walks on to the room, so nothing more is said until arrival
-        "!You have arrived at Room 101, on your left at 9 o'clock",
-    ]
+    ], texts
+    # the look-ahead's distance counts from where it will be heard, so it depends on the
+    # walking speed the poses show (test_navigation_guidance checks it); its turn is the
+    # traveller's to make: this one makes it (south into the branch) and walks on to the
+    # room, so nothing more is said until arrival
+    assert re.fullmatch(r'In \d+ feet, turn right', texts[5]), texts
+    assert texts[6:] == ["!You have arrived at Room 101, on your left at 9 o'clock"], texts
 
 
 def test_planner_node_without_a_map_exits_with_one_clear_line(tmp_path, ros_domain):
