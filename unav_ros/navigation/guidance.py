@@ -664,8 +664,13 @@ class Guidance:
             return False
         d_m = float(np.linalg.norm(self.position_px - self._previous_px)) * \
             self.planner.meters_per_pixel
-        return d_m <= self.config.start_agree_m and \
-            abs(wrap_deg(self.heading_deg - self._previous_heading)) <= AGREE_DEG
+        return d_m <= self.config.start_agree_m and self._turned_deg() <= AGREE_DEG
+
+    def _turned_deg(self) -> float:
+        """Return how far the heading turned since the pose before (inf: none before)."""
+        if self._previous_heading is None:
+            return math.inf
+        return abs(wrap_deg(self.heading_deg - self._previous_heading))
 
     def _walked_past_look_ahead(self) -> bool:
         """Tell whether the traveller walked on past a look-ahead's turn without making it."""
@@ -697,8 +702,7 @@ class Guidance:
         # the wall it was turning away from)
         still = self._previous_px is not None and \
             float(np.linalg.norm(self.position_px - self._previous_px)) * mpp < STILL_M and \
-            self._previous_heading is not None and \
-            abs(wrap_deg(self.heading_deg - self._previous_heading)) < STILL_DEG
+            self._turned_deg() < STILL_DEG
         return still and moved >= max(self._walk_m - STEP_DONE_M, 0.5 * self._walk_m)
 
     def _say(self, prompts: List[Prompt], now: float) -> List[Prompt]:

@@ -132,8 +132,7 @@ def run_batch(site, map_dir: Path, specs, out: Path, domain_id: int, settings,
     draw_lock, echo_lock = threading.Lock(), threading.Lock()
     domains = DomainPool(domain_id, jobs)
 
-    def one(k_spec):
-        k, spec = k_spec
+    def one(spec):
         started = time.monotonic()
         with echo_lock:
             echo(f'[trial] {spec.name}: to {spec.destination} ({spec.route_m} m)'
@@ -158,7 +157,7 @@ def run_batch(site, map_dir: Path, specs, out: Path, domain_id: int, settings,
         return spec.name, png, result.metrics
 
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        done = list(pool.map(one, enumerate(specs)))
+        done = list(pool.map(one, specs))
     pictures = done
     rows: List[Dict[str, Any]] = [m for _, _, m in done]
     summary = summarize(rows)
