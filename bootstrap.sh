@@ -111,7 +111,8 @@ build_package
 cd "$ROOT"
 case "$TASK" in
     setup) log "ready: source $VENV/bin/activate && source $ROOT/install/setup.bash" ;;
-    test) exec python -m pytest test "$@" ;;
+    # the slowest tests are listed at the end, so a CI run that grows shows where
+    test) exec python -m pytest test --durations=25 "$@" ;;
     demo) exec unav demo "$@" ;;
     run) exec "$@" ;;
     *) log "unknown task '$TASK' (use demo, test, run or setup)"; exit 2 ;;

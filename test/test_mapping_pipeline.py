@@ -230,6 +230,8 @@ def test_map_from_perspective_photos_with_known_poses(small_site, tmp_path, plan
     if plan_landmarks:  # floor-plan landmarks are stored as landmarks of their keypoints
         added = summary['plan_landmarks']['added']
         assert added > 0 and len(m.landmarks_xyz) == summary['landmarks']['count']
+        # the triangulated landmarks no view sees through a wall come first
+        assert summary['occluded']['kept'] + added == len(m.landmarks_xyz)
         assert summary['plan_landmarks']['with_3d_after'] > summary['plan_landmarks'][
             'with_3d_before']
         assert with_ids >= added

@@ -10,7 +10,7 @@ from two views or more are triangulated ones; a landmark of one observation is a
 floor-plan landmark (:mod:`unav_ros.mapping.plan_landmarks`).
 """
 
-from typing import Dict
+from typing import Dict, Sequence
 
 import numpy as np
 
@@ -44,3 +44,22 @@ def landmark_truth(map_data, site, step: int = 3) -> Dict[str, float]:
         e = np.concatenate(parts) if parts else np.zeros(0)
         out[f'{name}_within_0.1m'] = float(np.mean(e < 0.1)) if len(e) else float('nan')
     return out
+
+
+def landmark_errors(landmarks_xyz: np.ndarray, landmark_ids: Sequence[np.ndarray],
+                    cam_to_world: np.ndarray, site) -> np.ndarray:
+    """Return each landmark's depth error (metres) along the ray of its first observing view."""
+    from unav_ros.sim.render import cast_rays
+    xyz = np.asarray(landmarks_xyz, np.float64).reshape(-1, 3)
+    err = np.full(len(xyz), np.nan)
+    for pose, ids in zip(np.asarray(cam_to_world, np.float64), landmark_ids):
+        ids = np.unique(np.asarray(ids)[np.asarray(ids) >= 0])
+        ids = ids[np.isnan(err[ids])]
+        if not len(ids):
+            continue
+        centre = site.slam.slam_to_floor(pose[:, 3][None])[0]
+        ray = site.slam.slam_to_floor(xyz[ids]) - centre
+        dist = np.linalg.norm(ray, axis=1)
+        hits = cast_rays(site.world, centre, ray / np.maximum(dist[:, None], 1e-12))
+        err[ids] = np.abs(dist - hits.distance)
+    return err

@@ -84,6 +84,9 @@ def add_build_arguments(p: argparse.ArgumentParser) -> None:
                    help='guided: mutual nearest descriptors along the epipolar lines of the '
                    'known poses; matcher: --matcher, then the epipolar check (preset; '
                    'default guided)')
+    p.add_argument('--drop-occluded', action=argparse.BooleanOptionalAction,
+                   help='drop the triangulated landmarks that one of their views would see '
+                   'through a floor-plan wall (wrong matches; default: on)')
     p.add_argument('--plan-landmarks', action=argparse.BooleanOptionalAction,
                    help='give keypoints without a triangulated landmark the point where their '
                    "ray meets a floor-plan wall or the floor, where the view's landmarks "
@@ -159,7 +162,8 @@ _TUNABLE = {'frame_step': 'frame_step', 'alpha': 'alpha', 'beta': 'beta', 'theta
             'matcher_conf': 'matcher_conf', 'global_model': 'global_model',
             'global_conf': 'global_conf', 'pairing': 'pairing',
             'pair_neighbours': 'pair_neighbours', 'pair_matching': 'pair_matching',
-            'plan_landmarks': 'plan_landmarks', 'camera_height_m': 'camera_height_m',
+            'drop_occluded': 'drop_occluded', 'plan_landmarks': 'plan_landmarks',
+            'camera_height_m': 'camera_height_m',
             'ceiling_height_m': 'ceiling_height_m'}
 
 

@@ -81,6 +81,11 @@ class MapConfig:
     epipolar_px: float = 3.0
     max_reprojection_px: float = 3.0
     min_triangulation_angle_deg: float = 2.0
+    # drop the triangulated landmarks that one of their views sees through a wall of the
+    # floor plan, more than occlusion_margin_m before the point (wrong matches;
+    # unav_ros.mapping.occluded; needs the floor plan and T)
+    drop_occluded: bool = True
+    occlusion_margin_m: float = 0.3
     # keypoints no triangulation covers get the point where their ray meets a wall of the
     # floor plan, where the view's triangulated landmarks nearby lie on the walls too
     # (unav_ros.mapping.plan_landmarks; needs the floor plan and T)

@@ -32,6 +32,7 @@ from unav_ros.mapping.config import MapConfig
 from unav_ros.mapping.covisibility import covisible_pairs
 from unav_ros.mapping.doors import door_waypoints
 from unav_ros.mapping.frames import FrameRef, FrameSource, IMAGE_SUFFIXES
+from unav_ros.mapping.occluded import drop_occluded
 from unav_ros.mapping.plan_landmarks import (add_plan_landmarks, metres_per_unit, plan_landmarks,
                                              walls_in_map_frame)
 from unav_ros.mapping.slicing import (OrbCounter, view_intrinsics, view_name, view_offsets_deg,
@@ -180,6 +181,16 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
     summary['destinations'] = [d.name for d in dests]
     summary['graph'] = graph_summary(graph)
     landmarks_xyz, landmark_ids = tri.landmarks_xyz, tri.landmark_ids
+    if config.drop_occluded and len(boundaries) and T is not None:
+        with rec.stage('occluded'):
+            kept = drop_occluded(landmarks_xyz, landmark_ids, views.cam_to_world,
+                                 walls_in_map_frame(boundaries, T),
+                                 metres_per_unit(T, config.meters_per_pixel),
+                                 config.occlusion_margin_m)
+            landmarks_xyz, landmark_ids = kept.xyz, kept.landmark_ids
+        summary['occluded'] = kept.summary()
+        summary['landmarks']['count'] = len(landmarks_xyz)
+        summary['landmarks']['per_view'] = per_view_stats(landmark_ids)
     if config.plan_landmarks and len(boundaries) and T is not None:
         with rec.stage('plan_landmarks'):
             camera = config.camera_height_m
