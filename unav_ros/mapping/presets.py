@@ -24,9 +24,10 @@ PRESETS: Dict[str, Dict[str, Any]] = {
     # matched by mutual nearest descriptors along the known poses' epipolar lines.
     'default': {},
     # the pipeline before co-visible pairs: LighterGlue over the most parallel views of the
-    # 6 nearest frames. 7x slower than the default, but more accurate over seeds (small
-    # building seed 1: 28/30 photos within 1 m against 25/30); the accuracy map of the tests,
-    # the closed-loop demo and trials
+    # 6 nearest frames. 7x slower than the default; with landmarks seen through walls
+    # dropped (every preset) the two place about as many photos within 1 m (small
+    # building seeds 0-2: 30, -, 26 of 30 against the default's 29, 28, 25); the accuracy
+    # map of the tests, the closed-loop demo and trials
     'accurate': {'pairing': 'parallel', 'pair_matching': 'matcher'},
 }
 
