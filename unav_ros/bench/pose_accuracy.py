@@ -123,7 +123,7 @@ def estimate_relative_pose(pts0: np.ndarray, pts1: np.ndarray, K0: np.ndarray, K
 
 def _relative_pose_pycolmap(pts0: np.ndarray, pts1: np.ndarray, K0: np.ndarray, K1: np.ndarray,
                             threshold_px: float) -> Optional[Tuple[np.ndarray, np.ndarray, int]]:
-    import pycolmap
+    from unav_ros.colmap import pycolmap
 
     def camera(K: np.ndarray) -> 'pycolmap.Camera':
         # OpenCV pixel centres sit at integers, COLMAP's at +0.5

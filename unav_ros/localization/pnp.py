@@ -144,7 +144,7 @@ def _absolute_pose(p2: np.ndarray, p3: np.ndarray, image_size: Tuple[int, int],
                    focal_px: float, max_error_px: float, estimate_focal: bool,
                    ransac_seed: int = 0) -> PnPResult:
     """Run pycolmap's LO-RANSAC + refinement once (focal estimated and refined, or fixed)."""
-    import pycolmap
+    from unav_ros.colmap import pycolmap
     w, h = image_size
     camera = pycolmap.Camera(model='SIMPLE_PINHOLE', width=int(w), height=int(h),
                              params=[float(focal_px), w / 2.0, h / 2.0])

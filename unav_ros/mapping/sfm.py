@@ -23,9 +23,9 @@ from pathlib import Path
 from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
-import pycolmap
 
 from unav_ros.cameras import view_rotation
+from unav_ros.colmap import pycolmap
 
 LOG = logging.getLogger(__name__)
 

@@ -19,10 +19,11 @@ import multiprocessing
 from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
-import pycolmap
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
+
+from unav_ros.colmap import pycolmap
 
 LOG = logging.getLogger(__name__)
 
