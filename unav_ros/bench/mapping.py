@@ -8,8 +8,9 @@ for the pipeline before co-visible pairs), the site's map is built from scratch
 ``--repeat`` times into a temporary folder (no work cache, so every stage does
 its work), then the site's query photos are localized on it with the default
 localizer. One table, all variants in the same run: seconds per stage (median of
-the repeats), peak resident memory, landmarks per view (triangulated, and with
-the floor plan's; min / p10 / median), and the localization figures of
+the repeats), peak resident memory, the triangulated landmarks dropped as seen
+through a wall, landmarks per view (triangulated and kept, and with the floor
+plan's; min / p10 / median), and the localization figures of
 ``unav bench synthetic`` (success, median, p90, within 1 m, the shares within
 (0.25 m, 2 deg), (0.5 m, 5 deg), (1 m, 10 deg)).
 """
@@ -70,6 +71,7 @@ def bench_variant(site: Path, preset: str, overrides: Dict[str, Any], repeat: in
     from unav_ros.mapping.pipeline import build_map
     from unav_ros.mapping.presets import preset_options
     from unav_ros.mapping.sim_maps import site_map_config
+    from unav_ros.progress import StageProgress
     options = {**preset_options(preset), **overrides, 'cache': False}
     runs: List[Dict[str, Any]] = []
     tmp = Path(tempfile.mkdtemp(prefix='unav-bench-mapping-'))
@@ -77,7 +79,10 @@ def bench_variant(site: Path, preset: str, overrides: Dict[str, Any], repeat: in
         for _ in range(max(1, repeat)):
             shutil.rmtree(tmp / 'map', ignore_errors=True)
             start = time.perf_counter()
-            summary = build_map(site_map_config(site, tmp / 'map', **options))
+            # every stage's progress on stderr (a bar on a terminal, a line every 5 s
+            # elsewhere): a medium build runs for half an hour
+            summary = build_map(site_map_config(site, tmp / 'map', **options),
+                                StageProgress(unit='step'))
             summary['total_s'] = time.perf_counter() - start
             runs.append(summary)
         queries = read_queries(site)[:limit or None]
@@ -97,6 +102,7 @@ def bench_variant(site: Path, preset: str, overrides: Dict[str, Any], repeat: in
             'peak_mb': max(r['peak_rss_mb'] for run_ in runs for r in run_['stages']),
             'landmarks': summary['landmarks']['count'],
             'triangulated': summary['landmarks']['count'] - plan.get('added', 0),
+            'occluded': (summary.get('occluded') or {}).get('dropped', 0),
             'per_view_triangulated': triangulated,
             'per_view_all': plan.get('per_view', triangulated),
             **row_figures(samples)}
@@ -109,14 +115,15 @@ def _pv(d: Dict[str, float]) -> str:
 def format_table(rows: List[Dict[str, Any]]) -> str:
     """Return the benchmark's one table."""
     head = (['site', 'variant', 'views', 'pairs', 'total s'] + [f'{s} s' for s in STAGES]
-            + ['peak MB', 'tri/view', 'all/view', 'ok', 'median m', 'p90 m', '<1 m',
-               '.25m2d', '.5m5d', '1m10d'])
+            + ['peak MB', 'through walls', 'tri/view', 'all/view', 'ok', 'median m', 'p90 m',
+               '<1 m', '.25m2d', '.5m5d', '1m10d'])
     cells = [head]
     for r in rows:
         cells.append([r['site'], r['variant'], str(r['views']), str(r['pairs']),
                       f'{r["total_s"]:.0f}']
                      + [f'{r["stage_s"].get(s, 0.0):.1f}' for s in STAGES]
-                     + [f'{r["peak_mb"]:.0f}', _pv(r['per_view_triangulated']),
+                     + [f'{r["peak_mb"]:.0f}', str(r['occluded']),
+                        _pv(r['per_view_triangulated']),
                         _pv(r['per_view_all']), r['success'],
                         f'{r["median_m"]:.3f}' if r['median_m'] is not None else '-',
                         f'{r["p90_m"]:.3f}' if r['p90_m'] is not None else '-',
