@@ -112,29 +112,3 @@ def test_triangulated_landmarks_match_the_truth(noise_px):
     ok = ids >= 0
     e = reprojection_errors(result.landmarks_xyz[ids[ok]], poses[v], INTR, kps[v][ok])
     assert np.all(e <= 3.0)
-
-
-def test_level_turns_the_cameras_down_axis_onto_y():
-    """A reconstruction tilted by an arbitrary rotation is levelled: camera y = world +y."""
-    from scipy.spatial.transform import Rotation
-
-    from unav_ros.mapping.sfm import level
-    poses, _ = _rig(3)
-    tilt = Rotation.from_rotvec([0.4, -1.1, 0.7]).as_matrix()
-    tilted = {i: np.concatenate([tilt @ p[:, :3], (tilt @ p[:, 3])[:, None]], axis=1)
-              for i, p in enumerate(poses)}
-    levelled = level(tilted)
-    for p in levelled.values():
-        np.testing.assert_allclose(p[:, 1], [0.0, 1.0, 0.0], atol=1e-9)
-    d0 = np.linalg.norm(poses[0][:, 3] - poses[-1][:, 3])
-    assert np.linalg.norm(levelled[0][:, 3] - levelled[len(poses) - 1][:, 3]) == pytest.approx(d0)
-
-
-def test_retrieval_pairs_skip_views_of_the_same_frame():
-    """Each view pairs with its most similar views of other frames only."""
-    from unav_ros.mapping.sfm import retrieval_pairs
-    g = np.eye(4, dtype=np.float32)[[0, 1, 0, 1, 2, 3]]
-    frames = [0, 0, 1, 1, 2, 2]
-    pairs = {tuple(p) for p in retrieval_pairs(g, frames, k=1)}
-    assert (0, 2) in pairs and (1, 3) in pairs
-    assert all(frames[i] != frames[j] for i, j in pairs)

@@ -46,9 +46,6 @@ def add_build_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--meters-per-pixel', type=float, help='floor-plan scale')
     p.add_argument('--poses', help='TUM trajectory (SLAM frame, y vertical) or floor-plan CSV '
                    'name,x_px,y_px,yaw_deg[,height_m]')
-    p.add_argument('--sfm', action='store_true',
-                   help='recover poses by structure from motion (experimental: on the synthetic '
-                   'building its reconstruction fails the floor-plan check; prefer --poses)')
     p.add_argument('--correspondences', help='CSV of 3D point or frame <-> floor-plan pixel pairs')
     p.add_argument('--transform', help='JSON {"T": 2x3} floor-plan transform')
     p.add_argument('--boundary-edits', help='JSON boundary edits {"add": [...], "remove": [...]}')
@@ -174,7 +171,7 @@ def config_from_args(args: argparse.Namespace) -> MapConfig:
                     if getattr(args, name) is not None})
     return MapConfig(
         out=args.out, frames=args.frames, photos=args.photos, floorplan=args.floorplan,
-        meters_per_pixel=args.meters_per_pixel, poses=args.poses, sfm=args.sfm,
+        meters_per_pixel=args.meters_per_pixel, poses=args.poses,
         correspondences=args.correspondences, transform=args.transform,
         boundary_edits=args.boundary_edits, destinations=args.destinations, site=args.site,
         floor=args.floor, clearance_m=args.clearance_m, max_edge_m=args.max_edge_m,
@@ -197,11 +194,6 @@ def format_summary(summary: Dict) -> str:
         lines.append(f'landmarks: {lm["count"]} from {lm["tracks"]} tracks, '
                      f'{lm["verified_matches"]} verified matches over {lm["pairs"]} pairs; '
                      f'reprojection median {rep.get("median")} px, p90 {rep.get("p90")} px')
-    sfm = summary.get('sfm')
-    if sfm:
-        lines.append(f'sfm: {sfm["registered_frames"]} of {sfm["frames"]} frames '
-                     f'({sfm["registered_views"]} of {sfm["views"]} views) registered, '
-                     f'mean reprojection {sfm["mean_reprojection_px"]} px')
     reg = summary.get('registration')
     if reg:
         pairs = ', '.join(f'{label}: {px:.2f} px' + (f' ({m:.3f} m)' if m is not None else '')

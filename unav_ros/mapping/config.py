@@ -16,7 +16,7 @@ class MapConfig:
     Inputs: ``frames`` (a folder of equirectangular images or a video), or with
     ``photos`` (a CSV of camera-to-world poses and intrinsics, see
     :mod:`unav_ros.mapping.poses`) a folder of perspective photos, used unsliced.
-    Poses: ``poses`` (TUM trajectory or a floor-plan CSV) or ``sfm``. Registration:
+    Poses: ``poses`` (TUM trajectory or a floor-plan CSV). Registration:
     ``correspondences`` (CSV, >= 3 pairs), ``transform`` (JSON ``{"T": 2x3}``) or
     implied by a floor-plan pose CSV.
     """
@@ -27,7 +27,6 @@ class MapConfig:
     floorplan: Optional[Path] = None
     meters_per_pixel: Optional[float] = None
     poses: Optional[Path] = None
-    sfm: bool = False
     correspondences: Optional[Path] = None
     transform: Optional[Path] = None
     boundary_edits: Optional[Path] = None

@@ -3,8 +3,8 @@ The mapping pipeline: ``build_map(config) -> summary`` and re-runs of single sta
 
 Stages (each timed, with its peak memory): poses (and T from a transform file or
 correspondences), views (slice, ORB filter, local features), global descriptors
-(vocabulary fitted here when the model needs it), sfm (only with ``sfm``),
-landmarks (matching + triangulation with the poses), boundaries, destinations,
+(vocabulary fitted here when the model needs it), landmarks (matching +
+triangulation with the poses), boundaries, destinations,
 graph, save. ``rebuild_navigation`` and ``realign`` re-run the last stages on a
 saved map (``unav map graph`` / ``unav map align``).
 """
@@ -26,7 +26,6 @@ from unav_ros.mapping import build_cache
 from unav_ros.mapping import destinations as destination_stage
 from unav_ros.mapping import poses as pose_io
 from unav_ros.mapping import registration
-from unav_ros.mapping import sfm
 from unav_ros.mapping.build_cache import BuildCache
 from unav_ros.mapping.config import MapConfig
 from unav_ros.mapping.covisibility import covisible_pairs
@@ -129,15 +128,6 @@ def build_map(config: MapConfig, progress: Progress = None) -> Dict:
                                           if k.startswith('state_')})
             global_desc = entry['descriptors']
 
-    if config.sfm:
-        with rec.stage('sfm') as report:
-            keep, summary['sfm'] = _recover_poses(config, plans, feats, global_desc, matcher,
-                                                  report)
-        plans = [plans[i] for i in keep]
-        feats = [feats[i] for i in keep]
-        global_desc = global_desc[keep]
-        T, reg = _sfm_registration(config, plans)
-        summary['registration'] = reg.to_json() if reg is not None else None
     intr = np.array([p.intrinsics for p in plans])
     views = Views.from_poses([view_name(p.frame.ref.name, p.k) for p in plans],
                              [p.frame.ref.name for p in plans],
@@ -355,21 +345,14 @@ def _frame_poses(config: MapConfig, source: FrameSource):
     stepped = source.select(config.frame_step)
     kept = stepped[::config.alpha]
     if config.photos is not None:
-        if config.sfm:
-            raise MappingError('--sfm works on panoramas (rigs); photos need their poses')
         table = {_frame_key(k): v for k, v in pose_io.read_photo_csv(config.photos).items()}
         frames = [FramePose(ref, *table[ref.name][1], intrinsics=table[ref.name][0])
                   for ref in kept if ref.name in table]
         if not frames:
             raise MappingError(f'{config.photos}: names no photo of {config.frames}')
         return frames, *_registration(config, source, frames, None)
-    if config.sfm:
-        if config.correspondences is None and config.floorplan is not None:
-            raise MappingError('--sfm needs --correspondences (>= 3 frames or points on the '
-                               'floor plan) to place the reconstruction on the floor plan')
-        return [FramePose(ref, None, None) for ref in kept], None, None
     if config.poses is None:
-        raise MappingError('no poses: give --poses (TUM trajectory or floor-plan CSV) or --sfm')
+        raise MappingError('no poses: give --poses (TUM trajectory or floor-plan CSV)')
     if config.poses.suffix.lower() == '.csv':
         if config.meters_per_pixel is None:
             raise MappingError(f'{config.poses}: floor-plan poses need --meters-per-pixel')
@@ -495,48 +478,6 @@ def _entry_features(entry: Dict[str, np.ndarray]) -> list:
     o, size = entry['offsets'], tuple(int(v) for v in entry['image_size'])
     return [Features(entry['keypoints'][a:b], entry['descriptors'][a:b], entry['scores'][a:b],
                      size) for a, b in zip(o[:-1], o[1:])]
-
-
-def _recover_poses(config: MapConfig, plans: List[ViewPlan], feats: list,
-                   global_desc: np.ndarray, matcher, report) -> Tuple[List[int], Dict]:
-    """Structure from motion over the views; set the plans' poses; return kept rows."""
-    frame_ids = [p.frame.ref.index for p in plans]
-    pairs = sfm.retrieval_pairs(global_desc, frame_ids, max(2, config.pair_neighbours))
-    matches = {}
-    for n, (i, j) in enumerate(pairs):
-        m = matcher.match(feats[i], feats[j]).indices
-        if len(m) >= 15:
-            matches[(int(i), int(j))] = m
-        report(n + 1, len(pairs) + 1)
-    work = config.out.parent / f'.{config.out.name}.sfm'
-    result = sfm.run_sfm(work, [f.keypoints for f in feats], [p.k for p in plans],
-                         [p.frame.ref.name for p in plans],
-                         dict(view_offsets_deg(config.theta_deg, config.beta)),
-                         view_intrinsics(config.fov_deg, config.size), pairs, matches)
-    report(len(pairs) + 1, len(pairs) + 1)
-    if result.registered_frames < 2:
-        raise MappingError(f'structure from motion registered {result.registered_frames} of '
-                           f'{result.total_frames} frames; give --poses instead')
-    for i, pose in result.poses.items():
-        plans[i].pose = pose
-    keep = sorted(result.poses)
-    return keep, {'registered_frames': result.registered_frames,
-                  'frames': result.total_frames, 'registered_views': len(keep),
-                  'views': len(plans), 'pairs': len(pairs), 'matched_pairs': len(matches),
-                  'mean_reprojection_px': round(result.mean_reprojection_px, 3)}
-
-
-def _sfm_registration(config: MapConfig, plans: Sequence[ViewPlan]):
-    """T (or None) and the registration of an SfM reconstruction from correspondences."""
-    if config.transform is not None:
-        return registration.read_transform(config.transform), None
-    if config.correspondences is None:
-        return None, None
-    centres = {p.frame.ref.name: p.pose[:, 3] for p in plans}
-    pts, px, labels = registration.read_correspondences(config.correspondences, centres,
-                                                        skip_unknown_frames=True)
-    reg = registration.register(pts, px, labels, config.meters_per_pixel)
-    return reg.T, reg
 
 
 def _global_model(config: MapConfig):

@@ -13,15 +13,12 @@ A transform file is JSON ``{"T": [[a, b, c], [d, e, f]]}``.
 import csv
 from dataclasses import dataclass
 import json
-import logging
 from pathlib import Path
 from typing import Dict, List, Optional
 
 import numpy as np
 
 from unav_ros.geometry import fit_floorplan_transform, transform_residuals_px
-
-LOG = logging.getLogger(__name__)
 
 
 class RegistrationError(ValueError):
@@ -46,13 +43,11 @@ class Registration:
                 if len(self.residuals_px) else None}
 
 
-def read_correspondences(path: Path, frame_centres: Dict[str, np.ndarray],
-                         skip_unknown_frames: bool = False):
+def read_correspondences(path: Path, frame_centres: Dict[str, np.ndarray]):
     """
     Return ``(points_3d (N, 3), pixels (N, 2), labels)`` from a correspondence CSV.
 
-    A row naming a frame without a centre is an error, or skipped (with a warning)
-    when ``skip_unknown_frames`` (frames that structure from motion did not register).
+    A row naming a frame without a centre is an error.
     """
     try:
         rows = list(csv.DictReader(Path(path).read_text(encoding='utf-8').splitlines()))
@@ -63,10 +58,6 @@ def read_correspondences(path: Path, frame_centres: Dict[str, np.ndarray],
         try:
             pixel = [float(row['x_px']), float(row['y_px'])]
             if row.get('frame'):
-                if row['frame'] not in frame_centres and skip_unknown_frames:
-                    LOG.warning('%s:%d: frame %r has no pose; pair skipped', path, lineno,
-                                row['frame'])
-                    continue
                 if row['frame'] not in frame_centres:
                     raise RegistrationError(f'{path}:{lineno}: frame {row["frame"]!r} is not '
                                             f'a registered mapping frame')
