@@ -10,11 +10,26 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 SHARED_DATA = Path(__file__).resolve().parents[2] / 'shared' / 'data'
 
 
+# fixtures whose tests start ROS processes or nodes, and those that build a map
+ROS_FIXTURES = {'ros_domain', 'ros_client'}
+MAP_FIXTURES = {'small_map', 'accuracy_map'}
+
+
 def pytest_collection_modifyitems(items):
-    """Mark every test that needs the accuracy map, so ``-m 'not accuracy_map'`` skips it."""
+    """
+    Mark the tests by what they need, so that ``-m`` can leave them out.
+
+    ``accuracy_map``: the accuracy map; ``slow``: any map built in the session (or in
+    the test, marked in its module); ``ros``: a ROS domain of its own (nodes, processes).
+    """
     for item in items:
-        if 'accuracy_map' in getattr(item, 'fixturenames', ()):
+        names = set(getattr(item, 'fixturenames', ()))
+        if 'accuracy_map' in names:
             item.add_marker(pytest.mark.accuracy_map)
+        if names & MAP_FIXTURES:
+            item.add_marker(pytest.mark.slow)
+        if names & ROS_FIXTURES:
+            item.add_marker(pytest.mark.ros)
 
 
 @pytest.fixture

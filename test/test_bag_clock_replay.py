@@ -31,6 +31,8 @@ from unav_ros.geometry import quaternion_to_yaw
 from unav_ros.node_runner import ros_env
 from unav_ros.status import NO_CAMERA_IMAGES
 
+pytestmark = pytest.mark.ros   # its nodes and ros2 bag play run in a domain of their own
+
 REPO = Path(__file__).resolve().parents[1]
 START_S = 1_734_220_800  # an epoch time: under use_sim_time, time 0 means "no clock yet"
 GAP_S = 4.0  # bag seconds between frames

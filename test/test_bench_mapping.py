@@ -5,6 +5,7 @@ import pytest
 from unav_ros.bench.mapping import bench_variant, format_table, parse_variant
 
 
+@pytest.mark.slow   # builds a map of the small site
 def test_a_variant_reports_stages_landmarks_and_accuracy_and_shows_progress(small_site, capfd):
     """The quick preset, overridden: its stages timed, landmarks counted, photos localized."""
     name, overrides = parse_variant('quick[pair_neighbours=3]')

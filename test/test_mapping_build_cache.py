@@ -26,6 +26,7 @@ def _stop_in_matches(stage: str, done: int, total: int) -> None:
         raise KeyboardInterrupt
 
 
+@pytest.mark.slow   # builds a map of the small site
 def test_a_resumed_build_equals_an_uninterrupted_one_and_repeats_no_work(small_site, tmp_path):
     """Killed in the matches stage, the build resumes from its cache to the same map."""
     out = io.StringIO()
@@ -67,6 +68,7 @@ def test_a_resumed_build_equals_an_uninterrupted_one_and_repeats_no_work(small_s
     assert again['landmarks']['count'] == plain['landmarks']['count']
 
 
+@pytest.mark.slow   # builds a map of the small site
 def test_a_changed_matching_option_recomputes_the_matches_only(small_site, tmp_path):
     """The features are reused when only the matching changes; a damaged entry is redone."""
     config = site_map_config(small_site, tmp_path / 'map', **OPTIONS)

@@ -1,6 +1,7 @@
 """Landmarks seen through a wall of the floor plan are dropped (unav_ros.mapping.occluded)."""
 
 import numpy as np
+import pytest
 
 from unav_ros.mapping.occluded import drop_occluded, through_walls
 
@@ -64,6 +65,7 @@ def test_map_units_scale_the_margin():
     assert through_walls(XYZ, ids, poses, WALLS, unit_m=10.0, margin_m=0.3)[0][0]
 
 
+@pytest.mark.slow   # builds a map of the small site
 def test_on_a_built_map_the_landmarks_behind_walls_are_wrong(small_site, tmp_path_factory):
     """
     The ORB test map built without the filter: what it would drop is wrong by the sim's truth.

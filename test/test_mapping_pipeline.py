@@ -202,6 +202,7 @@ def test_cli_info_validates_the_map(small_map, capsys):
     assert out['counts']['views'] == len(load_map(small_map, with_features=False).views)
 
 
+@pytest.mark.slow   # builds a map of the small site
 @pytest.mark.parametrize('plan_landmarks', [False, True])
 def test_map_from_perspective_photos_with_known_poses(small_site, tmp_path, plan_landmarks):
     """Photos with poses (the sim's query photos) make a map: no slicing, exact positions."""
