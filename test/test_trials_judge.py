@@ -89,7 +89,11 @@ def test_true_wrong_way_episodes_and_their_detection():
 
 
 def test_a_step_along_an_equally_short_route_being_followed_is_right():
-    """Round a block two ways are as short: the way being followed is not 'wrong'."""
+    """
+    Round a block two ways are as short: the way being followed is not 'wrong'.
+
+    For a step and for a look-ahead alike; a much longer followed route excuses neither.
+    """
     # a ring corridor 2 m wide round a block (40..160 px); from the top's middle to the
     # bottom's middle west and east are equally long
     walls = np.array([[[0, 0], [200, 0]], [[200, 0], [200, 200]], [[200, 200], [0, 200]],
@@ -120,3 +124,10 @@ def test_a_step_along_an_equally_short_route_being_followed_is_right():
     # a followed route much longer than the true one does not excuse the step
     detour = np.concatenate([other[:2], [[20.0 if not west else 180.0, 400.0]], other[2:]])
     assert judge.judge(step, pose, followed_route_px=detour).wrong
+    # a look-ahead is judged the same way: its turn, on the way being followed, is right
+    ahead = parse(wording.look_ahead(4.0, 3 if west else 9))   # the other way's corner
+    assert judge.judge(ahead, pose).wrong
+    assert not judge.judge(ahead, pose, followed_route_px=other).wrong
+    assert judge.judge(ahead, pose, followed_route_px=detour).wrong
+    no_corner = parse(wording.look_ahead(8.0, 3 if west else 9))   # no turn 8 m on
+    assert judge.judge(no_corner, pose, followed_route_px=other).wrong

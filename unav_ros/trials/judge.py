@@ -15,7 +15,8 @@ A prompt is wrong when, at the moment it started to be spoken:
 * its look-ahead names a turn that the true route does not make within
   ``window_m`` of the spoken distance (the turn's angle within ``angle_tol_deg``),
   from the true pose where the sentence ends: the distance counts from there, as
-  the traveller hears it (:mod:`unav_ros.trials.runner`);
+  the traveller hears it (:mod:`unav_ros.trials.runner`); the route being followed
+  counts too where it is as short from the true position, as for a step;
 * it says "off the route" or "wrong way" while the true pose was on the route
   being followed (within ``on_route_m``) and heading along it (within
   ``angle_tol_deg``);
@@ -35,7 +36,7 @@ import numpy as np
 
 from unav_ros.geometry import heading_difference_deg, wrap_deg
 from unav_ros.navigation.instructions import heading_between_deg, route_legs
-from unav_ros.navigation.route import RouteError, RoutePlanner
+from unav_ros.navigation.route import Route, RouteError, RoutePlanner
 from unav_ros.trials.grammar import FAILING_KINDS, Heard, REPLAN_KINDS
 
 
@@ -150,7 +151,7 @@ class Judge:
         if heard.has_step:
             return self._judge_step(heard, pose, followed_route_px)
         if heard.kind == 'look_ahead':
-            return self._judge_look_ahead(heard, pose)
+            return self._judge_look_ahead(heard, pose, followed_route_px)
         return Verdict(False)
 
     def _judge_step(self, heard: Heard, pose: TruePose,
@@ -179,15 +180,10 @@ class Judge:
         """How far the step points from the followed route, if that is as short (else inf)."""
         cfg = self.config
         pts = np.asarray(followed_px, np.float64).reshape(-1, 2)
-        if len(pts) < 2:
-            return math.inf
         here = np.array([pose.x_px, pose.y_px])
-        along_px, off_px, _, nearest = _project(pts, here)
-        total_px = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-        left_m = (off_px + total_px - along_px) * self.mpp
-        if left_m > true_length_m * (1.0 + cfg.same_length) + cfg.window_m or \
-                not self.planner.is_clear(here, nearest):
+        if self._followed_left_m(here, pts, true_length_m) is None:
             return math.inf
+        along_px, off_px, _, nearest = _project(pts, here)
         ends = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
         headings = [heading_between_deg(here, nearest)] if off_px > 1e-6 else []
         headings += [heading_between_deg(a, b) for a, b, s0, s1 in
@@ -196,16 +192,20 @@ class Judge:
                      and np.any(a != b)]
         return min((heading_difference_deg(said, h) for h in headings), default=math.inf)
 
-    def _judge_look_ahead(self, heard: Heard, pose: TruePose) -> Verdict:
+    def _judge_look_ahead(self, heard: Heard, pose: TruePose,
+                          followed_px: Optional[np.ndarray] = None) -> Verdict:
         cfg = self.config
-        legs = self.true_legs(pose)
+        route = self.true_route(pose)
+        legs = None if route is None else route_legs(route, *self._legs_args,
+                                                     is_clear=self.planner.is_clear)
         if not legs:
             return Verdict(False)
-        best = math.inf
-        for prev, leg in zip(legs[:-1], legs[1:]):
-            if abs(leg.start_m - heard.ahead_m) <= cfg.window_m:
-                turn = wrap_deg(leg.heading_deg - prev.heading_deg)
-                best = min(best, abs(wrap_deg(turn - heard.turn_deg)))
+        best = _turn_off_deg(legs, 0.0, heard, cfg.window_m)
+        if best > cfg.angle_tol_deg and followed_px is not None:
+            # as for a step: the route being followed counts where it is as short from the
+            # true position (the two ways through a door's waypoints, or round a block)
+            best = min(best, self._followed_turn_off_deg(heard, pose, followed_px,
+                                                         route.length_m))
         if heard.turn_deg == 0.0 and not math.isfinite(best):
             return Verdict(True)   # 'continue straight' where the route does not turn
         if best <= cfg.angle_tol_deg:
@@ -213,6 +213,43 @@ class Judge:
         return Verdict(True, True, 'no such turn on the true route near '
                        f'{heard.ahead_m:.1f} m' if not math.isfinite(best) else
                        f'the true turn there is {best:.0f} deg off the spoken one')
+
+    def _followed_turn_off_deg(self, heard: Heard, pose: TruePose, followed_px: np.ndarray,
+                               true_length_m: float) -> float:
+        """How far the look-ahead's turn is from the followed route's, if that is as short."""
+        here = np.array([pose.x_px, pose.y_px])
+        pts = np.asarray(followed_px, np.float64).reshape(-1, 2)
+        left_m = self._followed_left_m(here, pts, true_length_m)
+        if left_m is None:
+            return math.inf
+        route = Route(None, pts, (None,) * len(pts), self.mpp)
+        legs = route_legs(route, *self._legs_args, is_clear=self.planner.is_clear)
+        along_m = _project(pts, here)[0] * self.mpp
+        return _turn_off_deg(legs, along_m, heard, self.config.window_m)
+
+    def _followed_left_m(self, here: np.ndarray, pts: np.ndarray,
+                         true_length_m: float) -> Optional[float]:
+        """Return the walk left along the followed route from ``here``; None if it is longer."""
+        cfg = self.config
+        if len(pts) < 2:
+            return None
+        along_px, off_px, _, nearest = _project(pts, here)
+        total_px = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        left_m = (off_px + total_px - along_px) * self.mpp
+        if left_m > true_length_m * (1.0 + cfg.same_length) + cfg.window_m or \
+                not self.planner.is_clear(here, nearest):
+            return None
+        return left_m
+
+
+def _turn_off_deg(legs, along_m: float, heard: Heard, window_m: float) -> float:
+    """Smallest difference (deg) between the spoken turn and a turn of ``legs`` near it."""
+    best = math.inf
+    for prev, leg in zip(legs[:-1], legs[1:]):
+        if abs(leg.start_m - along_m - heard.ahead_m) <= window_m:
+            turn = wrap_deg(leg.heading_deg - prev.heading_deg)
+            best = min(best, abs(wrap_deg(turn - heard.turn_deg)))
+    return best
 
 
 @dataclass
