@@ -17,24 +17,17 @@ import numpy as np
 
 def landmark_truth(map_data, site, step: int = 3) -> Dict[str, float]:
     """Return keypoint shares with 3D by source and the share within 0.1 m of the truth."""
-    from unav_ros.sim.render import cast_rays
     views, feats = map_data.views, map_data.features
     ids_all = [np.asarray(feats[i].landmark_ids) for i in range(len(views))]
     flat = np.concatenate([i[i >= 0] for i in ids_all]) if ids_all else np.zeros(0, int)
     seen = np.bincount(flat, minlength=len(map_data.landmarks_xyz))
     keypoints = sum(len(i) for i in ids_all)
-    world = site.world
     errors = {'triangulated': [], 'plan': []}
     for v in range(0, len(views), step):
         ids = ids_all[v][ids_all[v] >= 0]
         if not len(ids):
             continue
-        centre = site.slam.slam_to_floor(views.cam_to_world[v][:, 3][None])[0]
-        points = site.slam.slam_to_floor(map_data.landmarks_xyz[ids])
-        ray = points - centre
-        dist = np.linalg.norm(ray, axis=1)
-        hits = cast_rays(world, centre, ray / np.maximum(dist[:, None], 1e-12))
-        err = np.abs(dist - hits.distance)
+        err = depth_errors(site, views.cam_to_world[v], map_data.landmarks_xyz[ids])
         single = seen[ids] == 1
         errors['plan'].append(err[single])
         errors['triangulated'].append(err[~single])
@@ -49,7 +42,6 @@ def landmark_truth(map_data, site, step: int = 3) -> Dict[str, float]:
 def landmark_errors(landmarks_xyz: np.ndarray, landmark_ids: Sequence[np.ndarray],
                     cam_to_world: np.ndarray, site) -> np.ndarray:
     """Return each landmark's depth error (metres) along the ray of its first observing view."""
-    from unav_ros.sim.render import cast_rays
     xyz = np.asarray(landmarks_xyz, np.float64).reshape(-1, 3)
     err = np.full(len(xyz), np.nan)
     for pose, ids in zip(np.asarray(cam_to_world, np.float64), landmark_ids):
@@ -57,9 +49,15 @@ def landmark_errors(landmarks_xyz: np.ndarray, landmark_ids: Sequence[np.ndarray
         ids = ids[np.isnan(err[ids])]
         if not len(ids):
             continue
-        centre = site.slam.slam_to_floor(pose[:, 3][None])[0]
-        ray = site.slam.slam_to_floor(xyz[ids]) - centre
-        dist = np.linalg.norm(ray, axis=1)
-        hits = cast_rays(site.world, centre, ray / np.maximum(dist[:, None], 1e-12))
-        err[ids] = np.abs(dist - hits.distance)
+        err[ids] = depth_errors(site, pose, xyz[ids])
     return err
+
+
+def depth_errors(site, cam_to_world: np.ndarray, points_xyz: np.ndarray) -> np.ndarray:
+    """Return how far (metres) each map point lies from the true surface along the view's ray."""
+    from unav_ros.sim.render import cast_rays
+    centre = site.slam.slam_to_floor(np.asarray(cam_to_world)[:, 3][None])[0]
+    ray = site.slam.slam_to_floor(points_xyz) - centre
+    dist = np.linalg.norm(ray, axis=1)
+    hits = cast_rays(site.world, centre, ray / np.maximum(dist[:, None], 1e-12))
+    return np.abs(dist - hits.distance)

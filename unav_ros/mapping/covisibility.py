@@ -51,30 +51,46 @@ def view_samples(pose: np.ndarray, intrinsics: np.ndarray, walls_xz: Optional[np
     return c + rays[keep] * t[keep, None]
 
 
+def _crosses(o: np.ndarray, p: np.ndarray, walls_xz: np.ndarray, tol: float) -> np.ndarray:
+    """Whether a wall crosses o -> p; ``o`` and ``p`` (..., 2) broadcast against each other."""
+    o, d = o[..., None, :], (p - o)[..., None, :]                # (..., 1, 2)
+    p0 = walls_xz[:, 0]                                          # (B, 2)
+    e = walls_xz[:, 1] - p0
+    w = p0 - o                                                   # (..., B, 2)
+    denom = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
+    with np.errstate(divide='ignore', invalid='ignore'):
+        t = (w[..., 0] * e[..., 1] - w[..., 1] * e[..., 0]) / denom   # along the way, 1: point
+        s = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]) / denom
+    length = np.linalg.norm(d[..., 0, :], axis=-1)[..., None]
+    end = 1.0 - tol / np.maximum(length, 1e-9)
+    return ((np.abs(denom) > 1e-12) & (t > 1e-9) & (t < end) & (s >= 0.0) & (s <= 1.0)).any(-1)
+
+
+def wall_between(origins: np.ndarray, points: np.ndarray, walls_xz: np.ndarray,
+                 tol: float) -> np.ndarray:
+    """
+    Return (N,): whether a wall crosses the segment from ``origins[n]`` to ``points[n]``.
+
+    In the map frame's (x, z); walls are the plan's segments (B, 2, 2) there. A wall
+    within ``tol`` (map units) of the point itself does not count: the point lies on its
+    own wall.
+    """
+    o = np.asarray(origins, np.float64).reshape(-1, 3)[:, [0, 2]]
+    p = np.asarray(points, np.float64).reshape(-1, 3)[:, [0, 2]]
+    if not len(walls_xz) or not len(p):
+        return np.zeros(len(p), bool)
+    return _crosses(o, p, walls_xz, tol)
+
+
 def blocked_by_walls(origins: np.ndarray, points: np.ndarray, walls_xz: np.ndarray,
                      tol: float) -> np.ndarray:
-    """
-    Return (F, N): whether a wall crosses the segment from origin f to point n (in x, z).
-
-    A wall within ``tol`` (map units) of the point itself does not count: the point
-    lies on its own wall.
-    """
+    """Return (F, N): :func:`wall_between` for every origin f and point n."""
     F, N = len(origins), len(points)
     if not len(walls_xz) or not F or not N:
         return np.zeros((F, N), bool)
-    o = np.asarray(origins, np.float64)[:, [0, 2]][:, None, None, :]       # (F, 1, 1, 2)
-    d = (np.asarray(points, np.float64)[:, [0, 2]][None, :, None, :] - o)  # (F, N, 1, 2)
-    p0 = walls_xz[None, None, :, 0]                                         # (1, 1, B, 2)
-    e = walls_xz[None, None, :, 1] - walls_xz[None, None, :, 0]
-    w = p0 - o
-    denom = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
-    with np.errstate(divide='ignore', invalid='ignore'):
-        t = (w[..., 0] * e[..., 1] - w[..., 1] * e[..., 0]) / denom
-        s = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]) / denom
-    length = np.linalg.norm(d[..., 0, :], axis=-1)[..., None]               # (F, N, 1)
-    end = 1.0 - tol / np.maximum(length, 1e-9)
-    hit = (np.abs(denom) > 1e-12) & (t > 1e-9) & (t < end) & (s >= 0.0) & (s <= 1.0)
-    return hit.any(axis=-1)
+    o = np.asarray(origins, np.float64)[:, [0, 2]][:, None, :]   # (F, 1, 2)
+    p = np.asarray(points, np.float64)[:, [0, 2]][None, :, :]    # (1, N, 2)
+    return _crosses(o, p, walls_xz, tol)
 
 
 def covisibility_scores(cam_to_world: np.ndarray, intrinsics: np.ndarray,

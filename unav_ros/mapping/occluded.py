@@ -21,6 +21,8 @@ from typing import List, Sequence
 
 import numpy as np
 
+from unav_ros.mapping.covisibility import wall_between
+
 
 @dataclass
 class OccludedLandmarks:
@@ -37,30 +39,6 @@ class OccludedLandmarks:
                 'observations_through_walls': self.observations}
 
 
-def hidden_from(origins: np.ndarray, points: np.ndarray, walls_xz: np.ndarray, unit_m: float,
-                margin_m: float = 0.3) -> np.ndarray:
-    """
-    Return, per row, whether a wall crosses the way from ``origins[n]`` to ``points[n]``.
-
-    Only walls more than ``margin_m`` (metres; map units are ``unit_m`` metres) before
-    the point count; walls are the plan's segments (B, 2, 2) in the map frame's (x, z).
-    """
-    o = np.asarray(origins, np.float64).reshape(-1, 3)[:, [0, 2]]
-    d = np.asarray(points, np.float64).reshape(-1, 3)[:, [0, 2]] - o
-    if not len(walls_xz) or not len(d):
-        return np.zeros(len(d), bool)
-    p0 = walls_xz[None, :, 0]
-    e = walls_xz[None, :, 1] - p0                            # (1, B, 2)
-    w = p0 - o[:, None]                                      # (N, B, 2)
-    denom = d[:, None, 0] * e[..., 1] - d[:, None, 1] * e[..., 0]
-    with np.errstate(divide='ignore', invalid='ignore'):
-        t = (w[..., 0] * e[..., 1] - w[..., 1] * e[..., 0]) / denom   # along the way, 1: point
-        s = (w[..., 0] * d[:, None, 1] - w[..., 1] * d[:, None, 0]) / denom
-    length = np.linalg.norm(d, axis=1)
-    end = (1.0 - margin_m / unit_m / np.maximum(length, 1e-9))[:, None]
-    return ((np.abs(denom) > 1e-12) & (t > 1e-9) & (t < end) & (s >= 0.0) & (s <= 1.0)).any(1)
-
-
 def through_walls(landmarks_xyz: np.ndarray, landmark_ids: Sequence[np.ndarray],
                   cam_to_world: np.ndarray, walls_xz: np.ndarray, unit_m: float,
                   margin_m: float = 0.3) -> List[np.ndarray]:
@@ -72,8 +50,8 @@ def through_walls(landmarks_xyz: np.ndarray, landmark_ids: Sequence[np.ndarray],
         ids = np.asarray(ids).reshape(-1)
         hidden = np.zeros(len(ids), bool)
         seen = np.nonzero(ids >= 0)[0]
-        hidden[seen] = hidden_from(np.broadcast_to(pose[:, 3], (len(seen), 3)), xyz[ids[seen]],
-                                   walls_xz, unit_m, margin_m)
+        hidden[seen] = wall_between(np.broadcast_to(pose[:, 3], (len(seen), 3)),
+                                    xyz[ids[seen]], walls_xz, margin_m / unit_m)
         out.append(hidden)
     return out
 

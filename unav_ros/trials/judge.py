@@ -109,11 +109,9 @@ class Judge:
         except RouteError:
             return None
 
-    def true_legs(self, pose: TruePose):
-        """Return the true route's legs (``None`` if none), merged as guidance merges them."""
-        route = self.true_route(pose)
-        return None if route is None else route_legs(route, *self._legs_args,
-                                                     is_clear=self.planner.is_clear)
+    def _legs(self, route) -> list:
+        """Return a route's legs, merged as guidance merges them."""
+        return route_legs(route, *self._legs_args, is_clear=self.planner.is_clear)
 
     def distance_to_destination_m(self, pose: TruePose) -> float:
         """Straight-line distance from the true pose to the true destination."""
@@ -181,9 +179,10 @@ class Judge:
         cfg = self.config
         pts = np.asarray(followed_px, np.float64).reshape(-1, 2)
         here = np.array([pose.x_px, pose.y_px])
-        if self._followed_left_m(here, pts, true_length_m) is None:
+        near = self._followed_from(here, pts, true_length_m)
+        if near is None:
             return math.inf
-        along_px, off_px, _, nearest = _project(pts, here)
+        along_px, off_px, nearest = near
         ends = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
         headings = [heading_between_deg(here, nearest)] if off_px > 1e-6 else []
         headings += [heading_between_deg(a, b) for a, b, s0, s1 in
@@ -196,8 +195,7 @@ class Judge:
                           followed_px: Optional[np.ndarray] = None) -> Verdict:
         cfg = self.config
         route = self.true_route(pose)
-        legs = None if route is None else route_legs(route, *self._legs_args,
-                                                     is_clear=self.planner.is_clear)
+        legs = None if route is None else self._legs(route)
         if not legs:
             return Verdict(False)
         best = _turn_off_deg(legs, 0.0, heard, cfg.window_m)
@@ -219,17 +217,20 @@ class Judge:
         """How far the look-ahead's turn is from the followed route's, if that is as short."""
         here = np.array([pose.x_px, pose.y_px])
         pts = np.asarray(followed_px, np.float64).reshape(-1, 2)
-        left_m = self._followed_left_m(here, pts, true_length_m)
-        if left_m is None:
+        near = self._followed_from(here, pts, true_length_m)
+        if near is None:
             return math.inf
-        route = Route(None, pts, (None,) * len(pts), self.mpp)
-        legs = route_legs(route, *self._legs_args, is_clear=self.planner.is_clear)
-        along_m = _project(pts, here)[0] * self.mpp
-        return _turn_off_deg(legs, along_m, heard, self.config.window_m)
+        legs = self._legs(Route(None, pts, (None,) * len(pts), self.mpp))
+        return _turn_off_deg(legs, near[0] * self.mpp, heard, self.config.window_m)
 
-    def _followed_left_m(self, here: np.ndarray, pts: np.ndarray,
-                         true_length_m: float) -> Optional[float]:
-        """Return the walk left along the followed route from ``here``; None if it is longer."""
+    def _followed_from(self, here: np.ndarray, pts: np.ndarray, true_length_m: float
+                       ) -> Optional[Tuple[float, float, np.ndarray]]:
+        """
+        Return where ``here`` projects onto the followed route: (along px, off px, point).
+
+        None when the followed route is no route, is longer from ``here`` than the true one
+        (by more than ``same_length``, plus ``window_m``), or is out of sight.
+        """
         cfg = self.config
         if len(pts) < 2:
             return None
@@ -239,7 +240,7 @@ class Judge:
         if left_m > true_length_m * (1.0 + cfg.same_length) + cfg.window_m or \
                 not self.planner.is_clear(here, nearest):
             return None
-        return left_m
+        return along_px, off_px, nearest
 
 
 def _turn_off_deg(legs, along_m: float, heard: Heard, window_m: float) -> float:
