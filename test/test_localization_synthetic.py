@@ -59,7 +59,7 @@ def _localize_queries(small_site, accuracy_map, config=None):
         out.append({
             'image': row['image'], 'answer': (res.ok, res.x_px, res.y_px, res.heading_deg),
             'ok': res.ok, 'reason': res.reason, 'source': res.position_source,
-            'inliers': res.num_inliers,
+            'inliers': res.num_inliers, 'hypotheses': res.hypotheses,
             'published': err((res.x_px, res.y_px)) if res.ok else math.nan,
             'pnp': err(res.pnp_px), 'weighted': err(res.weighted_px),
             'heading': (heading_difference_deg(res.heading_deg, float(row['heading_deg']))
@@ -115,3 +115,31 @@ def test_weak_poses_fill_in_where_they_agree(small_site, accuracy_map):
     print('weak poses:', [(q['image'], q['inliers'], round(q['published'], 2)) for q in weak])
     assert weak and all(q['inliers'] >= 15 for q in weak)
     assert np.median([q['published'] for q in weak]) < 0.5
+
+
+def test_pose_support_replaces_poses_the_candidates_do_not_explain(small_site, accuracy_map,
+                                                                   query_errors):
+    """
+    A pooled pose its candidates' matches do not support gives way to one they do.
+
+    Measured on this map (seed 0, the accurate preset): q00_0's three accepted candidates,
+    4-18 m from it, pass verification with 103-191 row-keeping wrong matches; their pooled
+    pose is 9 m off and explains the matches of one of them. With the support check the
+    next candidates are matched, one of them supports its own pose, and the answer is
+    0.02 m off (28 -> 29 of 30 within 1 m). Asserted: every query the check doubted
+    ends no farther than 0.05 m beyond the pooled pose, at least one doubted pose moves
+    from over 1 m to within 0.25 m, and no other answer changes.
+    """
+    from unav_ros.localization import LocalizerConfig
+    pooled = _localize_queries(small_site, accuracy_map, LocalizerConfig(pose_support_share=0))
+    doubted, mended = [], []
+    for on, off in zip(query_errors, pooled):
+        if not on['hypotheses']:
+            assert on['answer'] == off['answer'], on['image']
+            continue
+        doubted.append(on['image'])
+        assert on['published'] <= off['published'] + 0.05, on['image']
+        if off['published'] > 1.0 and on['published'] <= 0.25:
+            mended.append(on['image'])
+    print(f'doubted {doubted}; mended {mended}')
+    assert mended

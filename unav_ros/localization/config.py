@@ -114,6 +114,16 @@ class LocalizerConfig:
     descriptor distance; ``prior_top_k`` of them are matched first, growing by
     ``prior_top_k`` up to ``prior_k_max``. When they give no pose with
     ``pnp_min_inliers`` inliers, the unguided search runs in the same call.
+
+    Pose support (:mod:`unav_ros.localization.pose_support`): a PnP pose is checked
+    against every matched candidate's verified matches (Sampson distance within
+    ``pose_support_px`` under the fundamental matrix the two known poses give). A
+    candidate supports it when ``pose_support_share`` of its matches agree; when the
+    supporting candidates hold less than that share of the accepted candidates'
+    matches, the next ``k_step`` candidates are matched (up to ``k_max``), a pose is
+    estimated from each candidate with more than ``min_matches`` alone, the pose that
+    most matches agree with wins, and PnP runs again on the candidates that support it
+    (0: off, the pooled pose as before).
     """
 
     top_k: int = 10
@@ -182,6 +192,8 @@ class LocalizerConfig:
     prior_sigmas: float = 3.0
     prior_margin_m: float = 2.0
     prior_max_yaw_deg: float = 60.0
+    pose_support_share: float = 0.5
+    pose_support_px: float = 4.0
 
     def __post_init__(self) -> None:
         """Check every option; raise ConfigError naming the first bad one."""
@@ -209,6 +221,9 @@ class LocalizerConfig:
                 check_focal_ratio(self.known_focal, 'known_focal')
             except ValueError as exc:
                 raise ConfigError(f'{exc} (0: unknown)') from None
+        if not 0.0 <= self.pose_support_share <= 1.0:
+            raise ConfigError(f'pose_support_share must be in [0, 1], got '
+                              f'{self.pose_support_share}')
         for name in ('prior_sigmas', 'prior_margin_m', 'prior_max_yaw_deg'):
             if not float(getattr(self, name)) >= 0:
                 raise ConfigError(f'{name} must be >= 0, got {getattr(self, name)}')
@@ -223,7 +238,7 @@ class LocalizerConfig:
                      'refine_radius_px', 'refine_final_radius_px', 'refine_max_distance_m',
                      'refine_max_view_angle_deg', 'refine_max_error_px',
                      'triangulation_min_angle_deg', 'triangulation_max_error_px',
-                     'focal_max_disagreement'):
+                     'focal_max_disagreement', 'pose_support_px'):
             if not float(getattr(self, name)) > 0:
                 raise ConfigError(f'{name} must be > 0, got {getattr(self, name)}')
         if not 0.0 < self.verification_confidence < 1.0:

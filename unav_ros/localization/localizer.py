@@ -7,7 +7,9 @@ views, Eq. 2; with a prior, its gate and ranking too), ``match`` and ``verify`` 
 summed over K escalation and over a prior's attempt), ``cascade`` (the learned
 matcher and its verification, only when the matcher cascade ran,
 :mod:`unav_ros.localization.cascade`), ``pnp`` (pose with unknown
-focal length, or calibrated with a known one), ``refine`` (guided matching against the local
+focal length, or calibrated with a known one), ``support`` (the pose checked against
+the candidates' verified matches, and other hypotheses when it is doubted,
+:mod:`unav_ros.localization.pose_support`), ``refine`` (guided matching against the local
 map, when on), ``evolution`` (when on) and ``total``.
 
 Published position (``position_rule='auto'``, the default): the PnP camera centre
@@ -36,7 +38,7 @@ import math
 import os
 from pathlib import Path
 import time
-from typing import Dict, List, Optional, Tuple, Union
+from typing import Callable, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
@@ -51,6 +53,8 @@ from unav_ros.localization.local_map import GuidedMatchOptions, LandmarkIndex, r
 from unav_ros.localization.location_rule import (
     escalate, FALLBACK, select_candidates, Selection, weighted_covariance, weighted_position)
 from unav_ros.localization.pnp import estimate_pose, PnPResult, pool_correspondences
+from unav_ros.localization.pose_support import (
+    epipolar_support, query_camera_matrix, supported_share, supporting)
 from unav_ros.localization.prior import gate_views, Prior, rank_candidates
 from unav_ros.localization.query_image import focal_from_fov, prepare_query, QueryImage
 from unav_ros.localization.query_tracks import triangulate_query_matches
@@ -324,6 +328,11 @@ class Localizer:
             matched.extend(batch)
             return [len(m) for m in batch]
 
+        def grow() -> None:
+            end = min(len(matched) + k_step, k_max, len(rows))
+            if end > len(matched):
+                count(len(matched), end)
+
         selection = escalate(count, len(rows), top_k, k_step, k_max,
                              cfg.min_matches, cfg.fallback_matches)
         names = self.map.views.names
@@ -355,9 +364,15 @@ class Localizer:
                                           cfg.fallback_matches)
         if not strong and weak is not None:
             pnp, q_idx, lm_ids, selection = weak
+        share, tried = None, 0
+        if pnp.ok and cfg.pose_support_share > 0:
+            with _timer(timings, 'support'):
+                pnp, q_idx, lm_ids, selection, share, tried = self._supported_pose(
+                    query, feats, selection, matched, rows, pnp, q_idx, lm_ids, check, grow)
         candidates = [(names[int(r)], len(m)) for r, m in zip(rows, matched)]
         result = self._compose(query, feats, selection, rows, matched, candidates, pnp, q_idx)
         result.matchers = log.matchers[first_matcher:]
+        result.support_share, result.hypotheses = share, tried
         if self._focal_check is not None:
             result.focal_checked = True
             result.focal_check_px, result.focal_check_inliers = self._focal_check
@@ -365,6 +380,68 @@ class Localizer:
         if pnp.ok:
             state = (pnp, q_idx, lm_ids, [(matched[j], int(rows[j])) for j in selection.accepted])
         return result, state
+
+    def _agreeing(self, query: QueryImage, feats: Features, pnp: PnPResult,
+                  matched: List[np.ndarray], rows: np.ndarray) -> np.ndarray:
+        """Count, per matched candidate, the verified matches that agree with ``pnp``."""
+        views = self.map.views
+        idx = [int(r) for r in rows[:len(matched)]]
+        return epipolar_support(
+            pnp.cam_to_world, query_camera_matrix(pnp.focal_px, query.size), feats.keypoints,
+            matched, [self.map.features[r].keypoints for r in idx],
+            [views.camera_matrix(r) for r in idx], [views.cam_to_world[r] for r in idx],
+            self.config.pose_support_px)
+
+    def _supported_pose(self, query: QueryImage, feats: Features, selection: Selection,
+                        matched: List[np.ndarray], rows: np.ndarray, pnp: PnPResult,
+                        q_idx: np.ndarray, lm_ids: np.ndarray, check: bool,
+                        grow: Callable[[], object]):
+        """
+        Keep a pose its candidates support, else the best-supported of other hypotheses.
+
+        Return (pnp, q_idx, lm_ids, selection, support share, hypotheses tried). A pose
+        whose supporting candidates hold less than ``pose_support_share`` of the accepted
+        candidates' matches is doubted: ``grow`` matches the next candidates, a pose is
+        estimated from each candidate with more than ``min_matches`` alone, the pose most
+        matches agree with wins, and PnP runs again on the candidates that support it
+        (with more than ``fallback_matches``), which also become the accepted ones.
+        """
+        cfg = self.config
+        want = cfg.pose_support_share
+        agree = self._agreeing(query, feats, pnp, matched, rows)
+        counts = [len(m) for m in matched]
+        share = supported_share(counts, agree, want, selection.accepted)
+        if share >= want:
+            return pnp, q_idx, lm_ids, selection, share, 0
+        grow()
+        counts = [len(m) for m in matched]
+        best = (int(self._agreeing(query, feats, pnp, matched, rows).sum()), pnp, q_idx, lm_ids)
+        seeds = sorted((j for j, c in enumerate(counts) if c > cfg.min_matches),
+                       key=lambda j: -counts[j])
+        focal_check = self._focal_check
+        for j in seeds:
+            hyp, h_q, h_lm = self._pose(query, feats, selection, matched, rows, pool=[j])
+            self._focal_check = focal_check  # the hypotheses are not focal evidence
+            if hyp.ok:
+                total = int(self._agreeing(query, feats, hyp, matched, rows).sum())
+                if total > best[0]:
+                    best = (total, hyp, h_q, h_lm)
+        _, pnp, q_idx, lm_ids = best
+        agree = self._agreeing(query, feats, pnp, matched, rows)
+        ok = supporting(counts, agree, want) & (np.asarray(counts) > cfg.fallback_matches)
+        kept = select_candidates([c if ok[j] else 0 for j, c in enumerate(counts)],
+                                 cfg.min_matches, cfg.fallback_matches)
+        if kept.ok:
+            selection = kept
+            again = self._pose(query, feats, selection, matched, rows, check,
+                               pool=selection.accepted)
+            if again[0].ok and again[0].num_inliers >= pnp.num_inliers:
+                pnp, q_idx, lm_ids = again
+            agree = self._agreeing(query, feats, pnp, matched, rows)
+        else:
+            selection = select_candidates(counts, cfg.min_matches, cfg.fallback_matches)
+        share = supported_share(counts, agree, want, selection.accepted)
+        return pnp, q_idx, lm_ids, selection, share, len(seeds)
 
     def _match(self, feats: Features, rows: np.ndarray, timings: Dict[str, float],
                log: CascadeLog) -> List[np.ndarray]:
@@ -383,26 +460,31 @@ class Localizer:
         return Features(vf.keypoints, vf.descriptors, vf.scores, (int(w), int(h)))
 
     def _pose(self, query: QueryImage, feats: Features, selection: Selection,
-              matched: List[np.ndarray], rows: np.ndarray,
-              check: bool = False) -> Tuple[PnPResult, np.ndarray, np.ndarray]:
+              matched: List[np.ndarray], rows: np.ndarray, check: bool = False,
+              pool: Optional[List[int]] = None) -> Tuple[PnPResult, np.ndarray, np.ndarray]:
         """
         Estimate the pose from the pooled correspondences of the candidates.
 
         Calibrated (focal fixed) when the focal length is known; with ``check``, or when
         the calibrated pose is not confident, the focal length is also estimated freely on
         the same points, into ``_focal_check`` as (focal at the input resolution or None,
-        inliers): the learner's evidence for or against the known focal length.
+        inliers): the learner's evidence for or against the known focal length. ``pool``
+        names the candidates whose matches are used (landmarks and triangulation); None:
+        the ``pnp_candidates`` rule.
         """
         cfg = self.config
-        pool = (selection.accepted if cfg.pnp_candidates == 'accepted'
-                else [j for j, m in enumerate(matched) if len(m) > cfg.fallback_matches]
-                or selection.accepted)
+        given = pool is not None
+        if not given:
+            pool = (selection.accepted if cfg.pnp_candidates == 'accepted'
+                    else [j for j, m in enumerate(matched) if len(m) > cfg.fallback_matches]
+                    or selection.accepted)
         q_idx, lm_ids = pool_correspondences(
             [matched[j] for j in pool],
             [self.map.features[int(rows[j])].landmark_ids for j in pool])
         xyz = self.map.landmarks_xyz[lm_ids]
         if cfg.triangulate_matches:
-            tri = [j for j, m in enumerate(matched) if len(m) >= cfg.triangulation_min_matches]
+            tri = [j for j, m in enumerate(matched) if len(m) >= cfg.triangulation_min_matches
+                   and (not given or j in pool)]
             tri_q, tri_xyz = triangulate_query_matches(
                 [matched[j] for j in tri], [int(rows[j]) for j in tri],
                 [self.map.features[int(rows[j])].keypoints for j in tri],

@@ -34,7 +34,11 @@ class LocalizationResult:
     but the unguided search answered); ``prior_used`` is ``guided == 'guided'``.
     Matcher cascade: ``matchers`` names, per entry of ``candidates``, the matcher whose
     verified matches count; ``learned_calls`` is how many times the learned matcher ran
-    for this photo (guided attempt included).
+    for this photo (guided attempt included). Pose support
+    (:mod:`unav_ros.localization.pose_support`): ``support_share`` is the share of the
+    accepted candidates' verified matches held by candidates that agree with the pose
+    (None: not checked); ``hypotheses`` how many other poses were tried because the first
+    one's share fell short (0: it did not).
     """
 
     ok: bool
@@ -71,6 +75,8 @@ class LocalizationResult:
     guided: str = ''
     matchers: List[str] = field(default_factory=list)
     learned_calls: int = 0
+    support_share: Optional[float] = None
+    hypotheses: int = 0
 
     @property
     def prior_used(self) -> bool:
@@ -103,6 +109,7 @@ class LocalizationResult:
             'focal_source': self.focal_source, 'focal_event': self.focal_event,
             'guided': self.guided, 'prior_used': self.prior_used,
             'matchers': list(self.matchers), 'learned_calls': int(self.learned_calls),
+            'support_share': _num(self.support_share), 'hypotheses': int(self.hypotheses),
         }
         return out
 

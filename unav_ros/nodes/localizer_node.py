@@ -102,6 +102,11 @@ OPTION_HELP = {
     'evolution': 'Add confidently localized frames to the map (written atomically)',
     'position_rule': "Published position: 'auto' (PnP when it agrees with the average), "
                      "'pnp' or 'weighted'",
+    'pose_support_share': "Share of a candidate's verified matches that must agree with "
+                          'the pose for it to support the pose; when supporters hold less '
+                          'than this share of the matches, other poses are tried (0: off)',
+    'pose_support_px': 'Sampson distance (pixels) within which a verified match agrees with '
+                       'the pose',
     'triangulate_matches': 'Give query matches seen by two reference views a 3D point from '
                            'their known poses, pooled with the landmarks for PnP',
 }
@@ -151,6 +156,7 @@ OPTION_LIMITS = {
     'particles': (10, 100000), 'inject_share': (0, 1), 'gate_chi2': (0, 1000),
     'likelihood_floor_chi2': (0, 1000), 'max_speed_mps': (0, 10), 'turn_sigma_dps': (0, 720),
     'min_fix_sigma_yaw_deg': (0, 180), 'seed': (0, 2 ** 31 - 1), 'weak_inlier_share': (0, 1),
+    'pose_support_share': (0, 1), 'pose_support_px': (0, 100),
     'weak_gate_chi2': (0, 1000),
 }
 # String options and the values they take
