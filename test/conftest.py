@@ -82,11 +82,15 @@ def accuracy_map(small_site, tmp_path_factory) -> Path:
     """
     Return the default-models map of ``small_site`` (the localization accuracy map).
 
-    Built with preset ``accurate`` (``unav_ros.mapping.presets``: XFeat, a view every
-    30 degrees, LighterGlue over parallel pairs); about 17 minutes on two cores, once
-    per session, reused from ``$UNAV_MAP_CACHE`` when that is set. (The faster
-    ``default`` preset lost the closed-loop trial's traveller at a door in a clean-clone
-    run.)
+    Built with preset ``default`` (``unav_ros.mapping.presets``: XFeat, a view every 30
+    degrees, co-visible pairs; what ``unav map build`` makes), about 2.5 minutes on two
+    quiet cores, once per session, reused from ``$UNAV_MAP_CACHE`` when that is set;
+    ``$UNAV_TEST_PRESET`` names another preset (``accurate``: LighterGlue over parallel
+    pairs, about 17 minutes). With the pose support check the default map localizes
+    the small building's queries as well as the accurate one on seeds 0-2 (see README,
+    "How a photo is localized"), and the closed-loop trial test passed on it 4 of 4
+    times (a fresh build among them); before that check, in one clean-clone run, it
+    lost the trial's traveller at a door.
     """
     import os
     import torch
@@ -97,6 +101,6 @@ def accuracy_map(small_site, tmp_path_factory) -> Path:
     threads = torch.get_num_threads()
     torch.set_num_threads(available_cpus())
     try:
-        return cached_map(small_site, root, 'accurate')
+        return cached_map(small_site, root, os.environ.get('UNAV_TEST_PRESET', 'default'))
     finally:
         torch.set_num_threads(threads)

@@ -4,7 +4,8 @@ Accuracy on the synthetic building against exact ground truth: the issue's targe
 The small site's queries are photos at unseen test points (at least 0.5 m from
 every mapping panorama, 1.3-4 m in practice), FOV 50-90 deg not told to the
 localizer, 640x360 and 640x480, with exposure, blur and noise. ``accuracy_map`` is
-the default-models map (XFeat, LighterGlue landmarks, a view every 30 degrees).
+the default-models map (preset ``default``: XFeat, a view every 30 degrees, co-visible
+pairs; ``$UNAV_TEST_PRESET`` names another).
 Targets (issue 6): success >= 95 %, position median <= 0.3 m and p90 <= 1.0 m,
 heading median <= 2 deg. The p90 target is asserted by its nearest-rank definition:
 at least 90 % of all queries (failures count as misses), i.e. 27 of 30, localized
@@ -24,6 +25,9 @@ single rows add q07_0 (3.2 m, RANSAC seed 1) and q04_0 (1.33 m, jitter).
 
 With the landmarks of the floor plan (issue 22, on by default) the base case gives
 30 of 30 within 1 m (max 0.96 m), median 0.018 m, p90 0.37 m, heading median 0.11 deg.
+On preset ``default`` with the pose support check: 30 localized, 29 of 30 within 1 m
+(q07_2 2.69 m), median 0.011 m, p90 0.10 m, heading median 0.09 deg; a fresh build gave
+the same per-query results (digest c2fd96a3249e9e9f).
 """
 
 import csv
@@ -122,13 +126,14 @@ def test_pose_support_replaces_poses_the_candidates_do_not_explain(small_site, a
     """
     A pooled pose its candidates' matches do not support gives way to one they do.
 
-    Measured on this map (seed 0, the accurate preset): q00_0's three accepted candidates,
+    Measured on this map (seed 0, preset default): q00_0's three accepted candidates,
     4-18 m from it, pass verification with 103-191 row-keeping wrong matches; their pooled
-    pose is 9 m off and explains the matches of one of them. With the support check the
+    pose is 8.8 m off and explains the matches of one of them. With the support check the
     next candidates are matched, one of them supports its own pose, and the answer is
-    0.02 m off (28 -> 29 of 30 within 1 m). Asserted: every query the check doubted
-    ends no farther than 0.05 m beyond the pooled pose, at least one doubted pose moves
-    from over 1 m to within 0.25 m, and no other answer changes.
+    0.04 m off; q01_0 goes from 18.4 to 0.10 m (27 -> 29 of 30 within 1 m; on preset
+    accurate q00_0 9.1 -> 0.02 m). Asserted: every query the check doubted ends no
+    farther than 0.05 m beyond the pooled pose, at least one doubted pose moves from over
+    1 m to within 0.25 m, and no other answer changes.
     """
     from unav_ros.localization import LocalizerConfig
     pooled = _localize_queries(small_site, accuracy_map, LocalizerConfig(pose_support_share=0))

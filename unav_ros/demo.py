@@ -39,10 +39,11 @@ from unav_ros.geometry import (FloorPlanFrame, heading_difference_deg, quaternio
 from unav_ros.node_runner import ros_env, start_node
 
 DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'unav_ros'
-# The demo's map is preset 'accurate' of unav_ros.mapping.presets (XFeat, a view every 30
-# degrees, LighterGlue; about 17 minutes to build on two cores, once): the faster default
-# preset is not yet as accurate over seeds; --quick-map takes the ORB test map (preset
-# 'quick', seconds to build, much noisier fixes).
+# The demo's map is preset 'default' of unav_ros.mapping.presets, what `unav map build`
+# makes (XFeat, a view every 30 degrees, co-visible pairs; about 2.5 minutes to build on
+# two cores, once): it localizes the small building's queries as well as preset
+# 'accurate' (LighterGlue, about 17 minutes) on seeds 0-2; --quick-map takes the ORB
+# test map (preset 'quick', seconds to build, much noisier fixes).
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -56,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'running a closed-loop trial')
     parser.add_argument('--quick-map', action='store_true',
                         help='use the ORB test map (preset quick: seconds to build, much '
-                             'noisier fixes) instead of the XFeat map (preset accurate)')
+                             'noisier fixes) instead of the XFeat map (preset default)')
     parser.add_argument('--domain-id', type=int, default=random.randint(1, 100),
                         help='ROS_DOMAIN_ID of the demo graph (discovery stays on localhost)')
 
@@ -79,7 +80,7 @@ def prepare(cache: Path, quick_map: bool = False):
     started = _step('1/3 synthetic building (seed 0, small)')
     site = cached_site(cache / 'sim', seed=0, size='small')
     _done(started, f'{site}')
-    preset = 'quick' if quick_map else 'accurate'
+    preset = 'quick' if quick_map else 'default'
     started = _step(f'2/3 map of the building (preset {preset})')
     map_dir = cached_map(site, cache / 'maps', preset)
     _done(started, f'{map_dir}')
@@ -137,7 +138,7 @@ def run_closed_loop(args: argparse.Namespace) -> int:
 
     cache = args.cache.expanduser()
     started = _step('synthetic building (seed 0, small) and its map (built once, cached)')
-    site, map_dir = prepare_trial(cache, 0, 'small', 'quick' if args.quick_map else 'full')
+    site, map_dir = prepare_trial(cache, 0, 'small', 'quick' if args.quick_map else 'default')
     _done(started)
     walk = site.meta['walk']
     a, b = (site.frame.px_to_m(p) for p in walk['route_px'][:2])

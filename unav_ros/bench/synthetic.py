@@ -2,7 +2,7 @@
 ``unav bench synthetic``: accuracy on synthetic buildings, and its spread under perturbations.
 
 For each seed of the generator (``--seeds``), the site and its map are built once
-into ``--cache`` (the test suite's accuracy map by default, preset ``accurate``;
+into ``--cache`` (preset ``accurate`` by default, the pipeline before co-visible pairs;
 ``--preset`` names another, ``--quick`` is the ORB test map), then the site's
 query photos are localized under each perturbation a different machine or run could
 bring (``--perturbations``):

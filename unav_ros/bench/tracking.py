@@ -69,6 +69,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--json', type=Path, default=None, help='write the figures here')
     parser.add_argument('--variants', nargs='+', default=list(VARIANTS), choices=VARIANTS,
                         help='localizer variants to compare (default: all)')
+    parser.add_argument('--preset', choices=('quick', 'default', 'accurate'), default='accurate',
+                        help='map build preset (unav map build --preset; default %(default)s, '
+                        "the accuracy tests' map)")
 
 
 # --- walks and fixes ---------------------------------------------------------------------
@@ -177,12 +180,13 @@ def _digest(text: str) -> str:
 
 
 def site_and_map(args, seed: int) -> Tuple[Path, Path]:
-    """Return building ``seed``'s site (of ``--sim-config``) and its default map (cached)."""
+    """Return building ``seed``'s site (of ``--sim-config``) and its map (``--preset``, cached)."""
     from unav_ros.mapping.sim_maps import cached_map
     from unav_ros.sim import cached_site
     site_dir = cached_site(args.cache / 'sim', seed=seed, size=args.size,
                            config=getattr(args, 'sim_config', 'default'))
-    return site_dir, cached_map(site_dir, args.cache / 'maps', 'accurate')
+    return site_dir, cached_map(site_dir, args.cache / 'maps',
+                                getattr(args, 'preset', 'accurate'))
 
 
 def map_walls(args, seed: int):

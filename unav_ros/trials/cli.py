@@ -27,7 +27,8 @@ from typing import Any, Dict, List
 from unav_ros.fileio import atomic_write_bytes
 
 DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'unav_ros'
-MAPS = ('full', 'quick')
+MAPS = ('full', 'default', 'quick')
+MAP_PRESETS = {'full': 'accurate', 'default': 'default', 'quick': 'quick'}
 LOCALIZERS = ('nodes', 'model', 'perfect')
 MAX_DOMAIN_ID = 232   # the largest ROS_DOMAIN_ID with Fast DDS's default ports on Linux
 
@@ -41,11 +42,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='output folder (default: a new one under the cache)')
     parser.add_argument('--cache', type=Path, default=DEFAULT_CACHE,
                         help=f'where buildings and maps are kept (default {DEFAULT_CACHE})')
-    parser.add_argument('--map', choices=MAPS, default='full',
-                        help="'full': preset accurate (XFeat + LighterGlue, the map of the "
-                             'accuracy tests; 17-25 min to build on two cores); '
-                             "'quick': preset quick, the ORB test map (seconds, much noisier "
-                             'fixes)')
+    parser.add_argument('--map', choices=MAPS, default='default',
+                        help="'full': preset accurate (XFeat + LighterGlue over parallel "
+                             'pairs; 17-25 min to build on two cores); '
+                             "'default' (the default): preset default (XFeat, co-visible "
+                             "pairs, what unav map build makes and the tests' accuracy map; "
+                             "2-3 min); 'quick': preset quick, the ORB test map (seconds, "
+                             'much noisier fixes)')
     parser.add_argument('--localizer', choices=LOCALIZERS, default='nodes',
                         help="'nodes': the real speech, planner and localizer nodes, each "
                              "frame rendered and localized (minutes per trial); 'model': "
@@ -80,7 +83,7 @@ def prepare(cache: Path, seed: int, size: str, which: str):
     from unav_ros.mapping.sim_maps import cached_map
     from unav_ros.sim import cached_site, load_site
     site_dir = cached_site(cache / 'sim', seed=seed, size=size)
-    preset = 'accurate' if which == 'full' else 'quick'
+    preset = MAP_PRESETS[which]
     print(f'[trial] map of {site_dir.name} ({which}: preset {preset}); built once, then cached',
           flush=True)
     map_dir = cached_map(site_dir, cache / 'maps', preset)
