@@ -1,6 +1,7 @@
 """Local-map refinement: landmark summaries, visibility, guided matching, pose refinement."""
 
 import numpy as np
+from pinhole_helpers import look_pose, project as pinhole_project
 import pytest
 
 from unav_ros.localization.local_map import (
@@ -11,17 +12,8 @@ from unav_ros.mapfile import FeatureStore, ViewFeatures
 W, H, F = 640, 480, 500.0
 
 
-def look_pose(centre, yaw_deg):
-    """Camera-to-world [R | c] of an OpenCV camera at ``centre`` turned by yaw about -y."""
-    a = np.radians(yaw_deg)
-    R = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
-    return np.concatenate([R, np.asarray(centre, float)[:, None]], axis=1)
-
-
 def project(pose, xyz, focal=F):
-    cam = (xyz - pose[:, 3]) @ pose[:, :3]
-    return np.stack([focal * cam[:, 0] / cam[:, 2] + (W - 1) / 2,
-                     focal * cam[:, 1] / cam[:, 2] + (H - 1) / 2], axis=1)
+    return pinhole_project(pose, xyz, focal, (W, H))
 
 
 @pytest.fixture

@@ -1,6 +1,7 @@
 """Pose support: a query pose checked against each candidate's verified matches."""
 
 import numpy as np
+from pinhole_helpers import look_pose, project as pinhole_project
 
 from unav_ros.localization.pose_support import (
     epipolar_support, query_camera_matrix, supported_share, supporting)
@@ -10,17 +11,8 @@ W, H, F = 640, 480, 500.0
 K = query_camera_matrix(F, (W, H))
 
 
-def level_pose(centre, yaw_deg):
-    """Camera-to-world [R | c] of a level OpenCV camera (y down) turned by yaw about -y."""
-    a = np.radians(yaw_deg)
-    R = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
-    return np.concatenate([R, np.asarray(centre, float)[:, None]], axis=1)
-
-
 def project(pose, xyz):
-    cam = (xyz - pose[:, 3]) @ pose[:, :3]
-    return np.stack([F * cam[:, 0] / cam[:, 2] + K[0, 2], F * cam[:, 1] / cam[:, 2] + K[1, 2]],
-                    axis=1)
+    return pinhole_project(pose, xyz, F, (W, H))
 
 
 def scene():
@@ -28,9 +20,9 @@ def scene():
     rng = np.random.default_rng(3)
     wall = np.column_stack([rng.uniform(-3, 3, 200), rng.uniform(-1.2, 1.2, 200),
                             rng.uniform(5.0, 7.0, 200)])
-    query = level_pose([0.0, 0.0, 0.0], 0.0)
-    near = level_pose([0.8, 0.0, -0.5], -8.0)
-    far = level_pose([9.0, 0.0, 4.0], 95.0)
+    query = look_pose([0.0, 0.0, 0.0], 0.0)
+    near = look_pose([0.8, 0.0, -0.5], -8.0)
+    far = look_pose([9.0, 0.0, 4.0], 95.0)
     return wall, query, near, far
 
 
@@ -56,7 +48,7 @@ def test_a_wrong_pose_loses_the_support_of_the_right_view():
     wall, query, near, _ = scene()
     q_kps, near_kps = project(query, wall), project(near, wall)
     right = np.stack([np.arange(len(wall))] * 2, axis=1)
-    moved = level_pose([1.5, 0.0, 1.0], 20.0)  # 1.8 m and 20 deg off
+    moved = look_pose([1.5, 0.0, 1.0], 20.0)  # 1.8 m and 20 deg off
     agree = epipolar_support(moved, K, q_kps, [right], [near_kps], [K], [near], 4.0)
     assert agree[0] < 0.2 * len(wall)
 

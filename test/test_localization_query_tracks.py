@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+from pinhole_helpers import look_pose, project as pinhole_project
 import pytest
 
 from unav_ros.localization import Localizer, LocalizerConfig
@@ -13,17 +14,8 @@ W, H, F = 640, 480, 500.0
 INTRINSICS = [W, H, F, F, (W - 1) / 2, (H - 1) / 2]
 
 
-def look_pose(centre, yaw_deg):
-    """Camera-to-world [R | c] of an OpenCV camera at ``centre`` turned by yaw about -y."""
-    a = np.radians(yaw_deg)
-    R = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
-    return np.concatenate([R, np.asarray(centre, float)[:, None]], axis=1)
-
-
 def project(pose, xyz):
-    cam = (xyz - pose[:, 3]) @ pose[:, :3]
-    return np.stack([F * cam[:, 0] / cam[:, 2] + INTRINSICS[4],
-                     F * cam[:, 1] / cam[:, 2] + INTRINSICS[5]], axis=1)
+    return pinhole_project(pose, xyz, F, (W, H))
 
 
 @pytest.fixture
