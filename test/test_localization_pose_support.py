@@ -3,12 +3,12 @@
 import numpy as np
 from pinhole_helpers import look_pose, project as pinhole_project
 
-from unav_ros.localization.pose_support import (
-    epipolar_support, query_camera_matrix, supported_share, supporting)
+from unav_ros.cameras import pinhole_matrix
+from unav_ros.localization.pose_support import epipolar_support, supported_share, supporting
 from unav_ros.localization.verification import verify_matches
 
 W, H, F = 640, 480, 500.0
-K = query_camera_matrix(F, (W, H))
+K = pinhole_matrix(F, W, H)
 
 
 def project(pose, xyz):

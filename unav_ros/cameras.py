@@ -61,9 +61,13 @@ def pinhole_fov_deg(width: int, focal_px: float) -> float:
 
 def pinhole_intrinsics(width: int, height: int, fov_deg: float) -> np.ndarray:
     """Return the OpenCV intrinsics ``K`` (3x3) for a horizontal FOV, principal point centred."""
-    f = pinhole_focal_px(width, fov_deg)
-    return np.array([[f, 0.0, (width - 1) / 2.0],
-                     [0.0, f, (height - 1) / 2.0],
+    return pinhole_matrix(pinhole_focal_px(width, fov_deg), width, height)
+
+
+def pinhole_matrix(focal_px: float, width: int, height: int) -> np.ndarray:
+    """Return the OpenCV intrinsics ``K`` (3x3) of a focal length, principal point centred."""
+    return np.array([[focal_px, 0.0, (width - 1) / 2.0],
+                     [0.0, focal_px, (height - 1) / 2.0],
                      [0.0, 0.0, 1.0]])
 
 

@@ -9,7 +9,8 @@ matcher and its verification, only when the matcher cascade ran,
 :mod:`unav_ros.localization.cascade`), ``pnp`` (pose with unknown
 focal length, or calibrated with a known one), ``support`` (the pose checked against
 the candidates' verified matches, and other hypotheses when it is doubted,
-:mod:`unav_ros.localization.pose_support`), ``refine`` (guided matching against the local
+:mod:`unav_ros.localization.pose_support`; the doubted photo's extra candidates are
+matched under ``match`` and ``verify``), ``refine`` (guided matching against the local
 map, when on), ``evolution`` (when on) and ``total``.
 
 Published position (``position_rule='auto'``, the default): the PnP camera centre
@@ -38,10 +39,11 @@ import math
 import os
 from pathlib import Path
 import time
-from typing import Callable, Dict, List, Optional, Tuple, Union
+from typing import Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
+from unav_ros.cameras import pinhole_matrix
 from unav_ros.geometry import (
     apply_floorplan_transform, camera_heading_deg, FloorPlanFrame, heading_to_yaw)
 from unav_ros.localization import evolution
@@ -53,8 +55,7 @@ from unav_ros.localization.local_map import GuidedMatchOptions, LandmarkIndex, r
 from unav_ros.localization.location_rule import (
     escalate, FALLBACK, select_candidates, Selection, weighted_covariance, weighted_position)
 from unav_ros.localization.pnp import estimate_pose, PnPResult, pool_correspondences
-from unav_ros.localization.pose_support import (
-    epipolar_support, query_camera_matrix, supported_share, supporting)
+from unav_ros.localization.pose_support import epipolar_support, supported_share, supporting
 from unav_ros.localization.prior import gate_views, Prior, rank_candidates
 from unav_ros.localization.query_image import focal_from_fov, prepare_query, QueryImage
 from unav_ros.localization.query_tracks import triangulate_query_matches
@@ -328,11 +329,6 @@ class Localizer:
             matched.extend(batch)
             return [len(m) for m in batch]
 
-        def grow() -> None:
-            end = min(len(matched) + k_step, k_max, len(rows))
-            if end > len(matched):
-                count(len(matched), end)
-
         selection = escalate(count, len(rows), top_k, k_step, k_max,
                              cfg.min_matches, cfg.fallback_matches)
         names = self.map.views.names
@@ -367,8 +363,18 @@ class Localizer:
         share, tried = None, 0
         if pnp.ok and cfg.pose_support_share > 0:
             with _timer(timings, 'support'):
-                pnp, q_idx, lm_ids, selection, share, tried = self._supported_pose(
-                    query, feats, selection, matched, rows, pnp, q_idx, lm_ids, check, grow)
+                share = supported_share([len(m) for m in matched],
+                                        self._agreeing(query, feats, pnp, matched, rows),
+                                        cfg.pose_support_share, selection.accepted)
+            if share < cfg.pose_support_share:
+                # doubted: match the next candidates too (timed as match / verify) and
+                # let the pose that most matches agree with win
+                end = min(len(matched) + k_step, k_max, len(rows))
+                if end > len(matched):
+                    count(len(matched), end)
+                with _timer(timings, 'support'):
+                    pnp, q_idx, lm_ids, selection, share, tried = self._best_supported(
+                        query, feats, selection, matched, rows, pnp, q_idx, lm_ids, check)
         candidates = [(names[int(r)], len(m)) for r, m in zip(rows, matched)]
         result = self._compose(query, feats, selection, rows, matched, candidates, pnp, q_idx)
         result.matchers = log.matchers[first_matcher:]
@@ -387,35 +393,28 @@ class Localizer:
         views = self.map.views
         idx = [int(r) for r in rows[:len(matched)]]
         return epipolar_support(
-            pnp.cam_to_world, query_camera_matrix(pnp.focal_px, query.size), feats.keypoints,
+            pnp.cam_to_world, pinhole_matrix(pnp.focal_px, *query.size), feats.keypoints,
             matched, [self.map.features[r].keypoints for r in idx],
             [views.camera_matrix(r) for r in idx], [views.cam_to_world[r] for r in idx],
             self.config.pose_support_px)
 
-    def _supported_pose(self, query: QueryImage, feats: Features, selection: Selection,
+    def _best_supported(self, query: QueryImage, feats: Features, selection: Selection,
                         matched: List[np.ndarray], rows: np.ndarray, pnp: PnPResult,
-                        q_idx: np.ndarray, lm_ids: np.ndarray, check: bool,
-                        grow: Callable[[], object]):
+                        q_idx: np.ndarray, lm_ids: np.ndarray, check: bool):
         """
-        Keep a pose its candidates support, else the best-supported of other hypotheses.
+        Replace a doubted pose by the best-supported hypothesis over ``matched``.
 
-        Return (pnp, q_idx, lm_ids, selection, support share, hypotheses tried). A pose
-        whose supporting candidates hold less than ``pose_support_share`` of the accepted
-        candidates' matches is doubted: ``grow`` matches the next candidates, a pose is
-        estimated from each candidate with more than ``min_matches`` alone, the pose most
-        matches agree with wins, and PnP runs again on the candidates that support it
-        (with more than ``fallback_matches``), which also become the accepted ones.
+        Return (pnp, q_idx, lm_ids, selection, support share, hypotheses tried). A pose is
+        estimated from each candidate with more than ``min_matches`` alone; the pose
+        (the doubted one included) most verified matches agree with wins, and PnP runs
+        again on the candidates that support it (with more than ``fallback_matches``),
+        which also become the accepted ones.
         """
         cfg = self.config
         want = cfg.pose_support_share
+        counts = [len(m) for m in matched]
         agree = self._agreeing(query, feats, pnp, matched, rows)
-        counts = [len(m) for m in matched]
-        share = supported_share(counts, agree, want, selection.accepted)
-        if share >= want:
-            return pnp, q_idx, lm_ids, selection, share, 0
-        grow()
-        counts = [len(m) for m in matched]
-        best = (int(self._agreeing(query, feats, pnp, matched, rows).sum()), pnp, q_idx, lm_ids)
+        best = (int(agree.sum()), agree, pnp, q_idx, lm_ids)
         seeds = sorted((j for j, c in enumerate(counts) if c > cfg.min_matches),
                        key=lambda j: -counts[j])
         focal_check = self._focal_check
@@ -423,11 +422,10 @@ class Localizer:
             hyp, h_q, h_lm = self._pose(query, feats, selection, matched, rows, pool=[j])
             self._focal_check = focal_check  # the hypotheses are not focal evidence
             if hyp.ok:
-                total = int(self._agreeing(query, feats, hyp, matched, rows).sum())
-                if total > best[0]:
-                    best = (total, hyp, h_q, h_lm)
-        _, pnp, q_idx, lm_ids = best
-        agree = self._agreeing(query, feats, pnp, matched, rows)
+                h_agree = self._agreeing(query, feats, hyp, matched, rows)
+                if int(h_agree.sum()) > best[0]:
+                    best = (int(h_agree.sum()), h_agree, hyp, h_q, h_lm)
+        _, agree, pnp, q_idx, lm_ids = best
         ok = supporting(counts, agree, want) & (np.asarray(counts) > cfg.fallback_matches)
         kept = select_candidates([c if ok[j] else 0 for j, c in enumerate(counts)],
                                  cfg.min_matches, cfg.fallback_matches)
@@ -437,7 +435,7 @@ class Localizer:
                                pool=selection.accepted)
             if again[0].ok and again[0].num_inliers >= pnp.num_inliers:
                 pnp, q_idx, lm_ids = again
-            agree = self._agreeing(query, feats, pnp, matched, rows)
+                agree = self._agreeing(query, feats, pnp, matched, rows)
         else:
             selection = select_candidates(counts, cfg.min_matches, cfg.fallback_matches)
         share = supported_share(counts, agree, want, selection.accepted)
@@ -649,8 +647,7 @@ class Localizer:
                                   cfg.evolution_min_heading_deg):
             return None
         w, h = feats.image_size
-        K = np.array([[pnp.focal_px, 0.0, (w - 1) / 2.0], [0.0, pnp.focal_px, (h - 1) / 2.0],
-                      [0.0, 0.0, 1.0]])
+        K = pinhole_matrix(pnp.focal_px, w, h)
         linked = evolution.inlier_landmark_ids(len(feats), q_idx, lm_ids, pnp.inliers)
         ids, new_xyz = evolution.new_landmarks(
             feats.keypoints, pnp.cam_to_world, K, linked,

@@ -23,13 +23,6 @@ import numpy as np
 from unav_ros.mapping.triangulation import fundamental_from_poses, sampson_distance
 
 
-def query_camera_matrix(focal_px: float, image_size) -> np.ndarray:
-    """Return the query's K (principal point at the image centre, OpenCV pixels)."""
-    w, h = image_size
-    return np.array([[focal_px, 0.0, (w - 1) / 2.0], [0.0, focal_px, (h - 1) / 2.0],
-                     [0.0, 0.0, 1.0]])
-
-
 def epipolar_support(cam_to_world: np.ndarray, K_query: np.ndarray,
                      query_keypoints: np.ndarray, matches: Sequence[np.ndarray],
                      ref_keypoints: Sequence[np.ndarray], ref_K: Sequence[np.ndarray],

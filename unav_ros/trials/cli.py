@@ -27,8 +27,8 @@ from typing import Any, Dict, List
 from unav_ros.fileio import atomic_write_bytes
 
 DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'unav_ros'
-MAPS = ('full', 'default', 'quick')
-MAP_PRESETS = {'full': 'accurate', 'default': 'default', 'quick': 'quick'}
+MAP_PRESETS = {'full': 'accurate', 'default': 'default', 'quick': 'quick'}  # --map: preset
+MAPS = tuple(MAP_PRESETS)
 LOCALIZERS = ('nodes', 'model', 'perfect')
 MAX_DOMAIN_ID = 232   # the largest ROS_DOMAIN_ID with Fast DDS's default ports on Linux
 
