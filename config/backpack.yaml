@@ -63,6 +63,7 @@
     weak_inlier_share: 0.25      # fewer PnP inliers than 1/4 of the recent median: a weak fix
     weak_gate_chi2: 9.0          # ... used only this close to the track (Mahalanobis^2)
     prior_guided: true           # localize near the tracked pose first (fewer candidates)
+    prior_min_views: 2           # ... a guided pose on fewer views: the unguided search checks it
     focal_learn_fixes: 10        # learn the camera's focal length from 10 confident fixes
     focal_store: ''              # '' = $ROS_HOME/unav_ros/focal_lengths.json (per frame_id)
     frame_id: map                # frame of unav/fix, unav/pose and the TF's parent

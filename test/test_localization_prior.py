@@ -57,9 +57,15 @@ def walk(small_site):
 
 @pytest.fixture(scope='module')
 def localizer(small_map):
-    """Return a localizer on the ORB test map."""
-    from unav_ros.localization import Localizer
-    return Localizer.from_map_dir(small_map)
+    """
+    Return a localizer on the ORB test map, guided poses taken on one view.
+
+    ORB photos pass the location rule on one candidate view (the others have fewer
+    than ``min_matches``), so with the default ``prior_min_views`` (2) the unguided
+    search would check every guided pose (tested below).
+    """
+    from unav_ros.localization import Localizer, LocalizerConfig
+    return Localizer.from_map_dir(small_map, LocalizerConfig(prior_min_views=1))
 
 
 def _error(res, row):
@@ -151,3 +157,49 @@ def test_wrong_prior_falls_back_to_the_unguided_search(walk, localizer):
     off_map = localizer.localize(path, Prior(1e4, 1e4, None, 0.5))
     assert off_map.guided == 'fallback: no view near the prior'
     assert (off_map.x_m, off_map.y_m) == (plain.x_m, plain.y_m)
+
+
+def test_a_guided_pose_on_too_few_views_is_checked_by_the_unguided_search(walk, localizer):
+    """With fewer than prior_min_views views the unguided pose wins only with more inliers."""
+    from dataclasses import replace
+    site, rows = walk
+    config = localizer.config
+    seen = set()
+    for row in rows:
+        path = site / 'walk' / row['image']
+        plain = localizer.localize(path)
+        guided = localizer.localize(path, _truth_prior(row))
+        if not guided.prior_used:
+            continue
+        try:
+            localizer.config = replace(config, prior_min_views=len(guided.accepted) + 1)
+            checked = localizer.localize(path, _truth_prior(row))
+        finally:
+            localizer.config = config
+        if plain.position_source == 'pnp' and plain.num_inliers > guided.num_inliers:
+            seen.add('unguided')
+            assert checked.guided.startswith('fallback: the unguided search found more')
+            assert checked.candidates == plain.candidates
+            assert (checked.x_m, checked.y_m) == (plain.x_m, plain.y_m)
+        else:
+            seen.add('guided')
+            assert checked.prior_used and checked.candidates == guided.candidates
+            assert (checked.x_m, checked.y_m) == (guided.x_m, guided.y_m)
+        assert checked.timings_ms['total'] > 0
+    assert seen, 'no guided answer to check'
+
+
+def test_the_second_opinion_keeps_the_pose_with_more_inliers(localizer):
+    """Crafted results: the unguided PnP pose replaces the guided one only with more inliers."""
+    from unav_ros.localization import LocalizationResult
+    guided = LocalizationResult(True, x_m=1.0, y_m=2.0, num_inliers=120, accepted=['a'],
+                                position_source='pnp')
+    for inliers, source, wins in ((121, 'pnp', True), (120, 'pnp', False),
+                                  (500, 'weighted', False), (40, 'pnp', False)):
+        unguided = LocalizationResult(True, x_m=9.0, y_m=9.0, num_inliers=inliers,
+                                      position_source=source)
+        res, state, why = localizer._second_opinion((guided, 'g'), (unguided, 'u'))
+        assert (res is unguided, state) == ((True, 'u') if wins else (False, 'g'))
+        assert why.startswith('fallback: the unguided') if wins else why == 'guided'
+    failed = LocalizationResult.failure('no pose')
+    assert localizer._second_opinion((guided, 'g'), (failed, None))[0] is guided

@@ -113,7 +113,9 @@ class LocalizerConfig:
     within ``prior_max_yaw_deg`` + ``prior_sigmas`` sigma of its heading, ranked by
     descriptor distance; ``prior_top_k`` of them are matched first, growing by
     ``prior_top_k`` up to ``prior_k_max``. When they give no pose with
-    ``pnp_min_inliers`` inliers, the unguided search runs in the same call.
+    ``pnp_min_inliers`` inliers, the unguided search runs in the same call. A guided
+    pose on fewer than ``prior_min_views`` accepted candidates is checked by the
+    unguided search too; its PnP pose wins only with more inliers.
 
     Pose support (:mod:`unav_ros.localization.pose_support`): a PnP pose is checked
     against every matched candidate's verified matches (Sampson distance within
@@ -192,6 +194,7 @@ class LocalizerConfig:
     prior_sigmas: float = 3.0
     prior_margin_m: float = 2.0
     prior_max_yaw_deg: float = 60.0
+    prior_min_views: int = 2
     pose_support_share: float = 0.5
     pose_support_px: float = 4.0
 
@@ -199,7 +202,7 @@ class LocalizerConfig:
         """Check every option; raise ConfigError naming the first bad one."""
         for name in ('top_k', 'k_step', 'k_max', 'ivf_probe', 'pnp_min_inliers',
                      'pnp_seed_min_inliers', 'pnp_weak_min_inliers', 'pnp_ransac_runs',
-                     'min_image_side', 'prior_top_k'):
+                     'min_image_side', 'prior_top_k', 'prior_min_views'):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f'{name} must be >= 1, got {getattr(self, name)}')
         for name in ('min_matches', 'fallback_matches', 'ivf_lists', 'max_image_side',

@@ -257,11 +257,16 @@ class Localizer:
         if prior is not None:
             result, state, guided = self._guided_search(query, feats, gdesc, prior, timings,
                                                         check, log)
+        few_views = None
+        if result is not None and len(result.accepted) < cfg.prior_min_views:
+            few_views, result = (result, state), None   # ask the unguided search too
         if result is None:
             with _timer(timings, 'retrieval'):
                 rows, _ = self.index.search(gdesc, cfg.k_max)
             result, state = self._search(query, feats, rows, cfg.top_k, cfg.k_step, cfg.k_max,
                                          timings, check, log)
+        if few_views is not None:
+            result, state, guided = self._second_opinion(few_views, (result, state))
         result.guided = guided
         result.learned_calls = log.learned_calls
         result.image_size = tuple(int(v) for v in query.original_size)
@@ -298,6 +303,24 @@ class Localizer:
             return result, state, 'guided'
         why = result.reason or result.pnp_reason or 'no confident pose'
         return None, None, f'fallback: {why} (prior candidates)'
+
+    def _second_opinion(self, guided, unguided):
+        """
+        Choose between a guided pose on too few views and the unguided search's answer.
+
+        Both are (result, state). A pose on fewer than ``prior_min_views`` accepted
+        candidates cannot be checked against another view (pose support needs two):
+        on the synthetic walks a quarter of such poses were metres off, yet most
+        were right and the unguided search's answer for the same frame often had far
+        fewer inliers and was worse. The unguided PnP pose wins only with more
+        inliers; otherwise the guided one stands.
+        """
+        (g, g_state), (u, u_state) = guided, unguided
+        if u.ok and u.position_source == 'pnp' and u.num_inliers > g.num_inliers:
+            return u, u_state, (f'fallback: the unguided search found more inliers than the '
+                                f"pose on {len(g.accepted)} of the prior's views "
+                                f'(prior_min_views {self.config.prior_min_views})')
+        return g, g_state, 'guided'
 
     def _view_poses(self) -> Tuple[np.ndarray, np.ndarray]:
         """Return the views' floor positions (N, 2, map metres) and yaws (N,), cached."""

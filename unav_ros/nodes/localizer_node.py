@@ -107,6 +107,8 @@ OPTION_HELP = {
                           'than this share of the matches, other poses are tried (0: off)',
     'pose_support_px': 'Sampson distance (pixels) within which a verified match agrees with '
                        'the pose',
+    'prior_min_views': "Least accepted candidates of the prior's views a guided pose must "
+                       'rest on; with fewer, the unguided search answers',
     'triangulate_matches': 'Give query matches seen by two reference views a 3D point from '
                            'their known poses, pooled with the landmarks for PnP',
 }
@@ -157,7 +159,7 @@ OPTION_LIMITS = {
     'likelihood_floor_chi2': (0, 1000), 'max_speed_mps': (0, 10), 'turn_sigma_dps': (0, 720),
     'min_fix_sigma_yaw_deg': (0, 180), 'seed': (0, 2 ** 31 - 1), 'weak_inlier_share': (0, 1),
     'pose_support_share': (0, 1), 'pose_support_px': (0, 100),
-    'weak_gate_chi2': (0, 1000),
+    'weak_gate_chi2': (0, 1000), 'prior_min_views': (1, 1000),
 }
 # String options and the values they take
 OPTION_CHOICES = {
