@@ -89,6 +89,9 @@ install_python_packages() {
 
 build_package() {
     log 'colcon build'
+    # colcon copies the package into install/ but never deletes a module the source no
+    # longer has; a stale one stays importable and changes the map cache's code hash
+    rm -rf "$ROOT/build/unav_ros" "$ROOT/install/unav_ros"
     (cd "$ROOT" && colcon --log-base "$ROOT/log" build --base-paths "$ROOT" \
         --build-base "$ROOT/build" --install-base "$ROOT/install" \
         --event-handlers console_cohesion- summary- >"$ROOT/log/colcon-build.txt" 2>&1) || {
