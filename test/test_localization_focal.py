@@ -175,6 +175,52 @@ def test_damaged_store_warns_or_raises_and_is_never_half_written(
     assert [p.name for p in tmp_path.iterdir()] == ['focals.json']
 
 
+def test_a_provisional_focal_needs_two_agreeing_samples():
+    """While learning, the median of the samples is provisional once two agree with it."""
+    learner = FocalLearner(fixes=10, max_disagreement=0.15)
+    assert learner.provisional() is None
+    learner.add(fix(TRUE_F))
+    assert learner.provisional() is None                     # one sample says little
+    learner.add(fix(TRUE_F * 1.6))                           # a dolly-zoom estimate
+    assert learner.provisional() is None                     # two that disagree: nothing
+    learner.add(fix(TRUE_F * 1.02))
+    assert learner.provisional() == pytest.approx(TRUE_F * 1.02 / W)
+    learner.add(fix(TRUE_F * 0.4, source='fallback'))        # never a sample
+    assert len(learner.samples) == 3
+    learner.set_known(TRUE_F / W)
+    assert learner.provisional() is None                     # known: no provisional one
+
+
+def test_the_free_focal_range_narrows_to_the_provisional_focal_while_learning():
+    """The localizer's free-focal PnP falls back to the provisional focal beyond 15 %."""
+    from types import SimpleNamespace
+
+    from unav_ros.localization import Localizer, LocalizerConfig
+    from unav_ros.localization.focal import fov_deg_of
+    cfg = LocalizerConfig(focal_learn_fixes=10)
+    learner = FocalLearner(fixes=10, max_disagreement=cfg.focal_max_disagreement)
+    state = SimpleNamespace(config=cfg, focal_learner=learner, _known_focal=None)
+    default = (focal_from_fov(W, cfg.initial_fov_deg), (cfg.min_fov_deg, cfg.max_fov_deg))
+    assert Localizer._free_focal_range(state, W) == default
+    for f in (TRUE_F, TRUE_F * 1.01):
+        learner.add(fix(f))
+    initial, (lo, hi) = Localizer._free_focal_range(state, W)
+    ratio = learner.provisional()
+    assert initial == pytest.approx(ratio * W)
+    assert lo < fov_deg_of(ratio) < hi
+    assert fov_deg_of(ratio * 1.14) > lo and fov_deg_of(ratio * 1.16) < lo
+    assert fov_deg_of(ratio * 0.86) < hi and fov_deg_of(ratio * 0.84) > hi
+    p2, p3, pose, f = synthetic_view(70.0, seed=3)
+    res = estimate_pose(p2, p3, (W, 360), initial, fov_range_deg=(lo, hi))
+    assert res.ok and abs(res.focal_px - f) / f < 0.15
+    wrong = estimate_pose(p2, p3, (W, 360), initial * 1.5, fov_range_deg=(lo * 0.6, lo * 0.7))
+    assert wrong.focal_source == 'fallback' and wrong.focal_px == pytest.approx(initial * 1.5)
+    state._known_focal = ratio                               # learned: calibrated PnP instead
+    assert Localizer._free_focal_range(state, W) == default
+    state.focal_learner = None
+    assert Localizer._free_focal_range(state, W) == default
+
+
 @pytest.mark.parametrize('fov_deg', [50.0, 70.0, 90.0])
 def test_calibrated_pnp_keeps_the_known_focal_and_recovers_the_pose(fov_deg):
     """Calibrated PnP keeps the known focal and recovers the pose."""

@@ -30,6 +30,16 @@ Reset rule, while a focal length is known:
 
 After a reset the learner collects ``fixes`` new fixes from scratch.
 
+While it learns, the samples so far already say a lot: one camera's focal length does
+not change between frames, yet a free-focal PnP on a wrong RANSAC minimum estimates
+0.28 or 1.28 x width where the first two fixes said 0.716 (true 0.714), and its pose is
+1.4-2.4 m off along the viewing axis (young tracks on the synthetic walks, the last
+jumps of the tracking benchmark). Once ``PROVISIONAL_SAMPLES`` (2) samples agree within
+``max_disagreement`` of their median, :meth:`FocalLearner.provisional` is that median
+and the localizer treats a free estimate further off as it treats an implausible field
+of view: it poses the frame again with the provisional focal length fixed
+(``focal_source`` 'fallback', which is never a sample).
+
 :func:`load_focals` / :func:`save_focal` / :func:`remove_focal` keep learned focal
 lengths in a JSON file keyed by the camera's ``frame_id``, written atomically.
 """
@@ -52,6 +62,7 @@ LOG = logging.getLogger(__name__)
 
 PathLike = Union[str, os.PathLike]
 MIN_CHECKS = 3
+PROVISIONAL_SAMPLES = 2
 CHECK_INLIER_GAIN = 1.2
 LEARNED, RESET = 'learned', 'reset'
 STORE_VERSION = 1
@@ -169,6 +180,20 @@ class FocalLearner:
     def update(self, result) -> str:
         """Feed one LocalizationResult; return '', 'learned' or 'reset' (what changed)."""
         return self.add(FocalObservation.from_result(result))
+
+    def provisional(self) -> Optional[float]:
+        """
+        While learning: the median of the samples so far, once it has support; else None.
+
+        Support: at least ``PROVISIONAL_SAMPLES`` samples within ``max_disagreement`` of
+        the median. The localizer takes a free-focal estimate further off than that as
+        implausible and poses that frame with the provisional focal length instead.
+        """
+        if self.known or len(self.samples) < PROVISIONAL_SAMPLES:
+            return None
+        median = float(np.median(self.samples))
+        agree = sum(abs(s - median) <= self.max_disagreement * median for s in self.samples)
+        return median if agree >= PROVISIONAL_SAMPLES else None
 
     def add(self, obs: FocalObservation) -> str:
         """Feed one observation; return '', 'learned' or 'reset' (what changed)."""

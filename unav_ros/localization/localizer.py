@@ -50,7 +50,7 @@ from unav_ros.localization import evolution
 from unav_ros.localization.bearing import heading_from_bearings
 from unav_ros.localization.cascade import CascadeLog, MatcherCascade
 from unav_ros.localization.config import LocalizerConfig
-from unav_ros.localization.focal import check_focal_ratio, FocalLearner
+from unav_ros.localization.focal import check_focal_ratio, FocalLearner, fov_deg_of
 from unav_ros.localization.local_map import GuidedMatchOptions, LandmarkIndex, refine_pose
 from unav_ros.localization.location_rule import (
     escalate, FALLBACK, select_candidates, Selection, weighted_covariance, weighted_position)
@@ -517,9 +517,9 @@ class Localizer:
         w, _ = query.size
         min_inliers = (min(cfg.pnp_seed_min_inliers, cfg.pnp_weak_min_inliers)
                        if cfg.refine_local_map else cfg.pnp_weak_min_inliers)
-        args = (feats.keypoints[q_idx], xyz, query.size, focal_from_fov(w, cfg.initial_fov_deg),
-                cfg.pnp_max_error_px, min_inliers, (cfg.min_fov_deg, cfg.max_fov_deg),
-                cfg.ransac_seed, cfg.pnp_ransac_runs)
+        initial, fov_range = self._free_focal_range(w)
+        args = (feats.keypoints[q_idx], xyz, query.size, initial, cfg.pnp_max_error_px,
+                min_inliers, fov_range, cfg.ransac_seed, cfg.pnp_ransac_runs)
         known = None if self._known_focal is None else self._known_focal * w
         pnp = estimate_pose(*args, known_focal_px=known)
         weak = not (pnp.ok and pnp.num_inliers >= cfg.pnp_min_inliers)
@@ -530,6 +530,26 @@ class Localizer:
                                   if free.ok and free.focal_source == 'estimated' else None),
                                  free.num_inliers if free.ok else 0)
         return pnp, q_idx, lm_ids
+
+    def _free_focal_range(self, width: int) -> Tuple[float, Tuple[float, float]]:
+        """
+        Return the free-focal PnP's fallback focal length (px) and plausible FOV range (deg).
+
+        By default the initial guess (``initial_fov_deg``) and ``min_fov_deg`` -
+        ``max_fov_deg``; while the focal length is being learned and the samples agree
+        (:meth:`~unav_ros.localization.focal.FocalLearner.provisional`), their median
+        and the fields of view within ``focal_max_disagreement`` of it.
+        """
+        cfg = self.config
+        initial = focal_from_fov(width, cfg.initial_fov_deg)
+        fov_range = (cfg.min_fov_deg, cfg.max_fov_deg)
+        provisional = (self.focal_learner.provisional() if self.focal_learner is not None
+                       and self._known_focal is None else None)
+        if provisional is None:
+            return initial, fov_range
+        d = cfg.focal_max_disagreement
+        return provisional * width, (max(fov_range[0], fov_deg_of(provisional * (1.0 + d))),
+                                     min(fov_range[1], fov_deg_of(provisional * (1.0 - d))))
 
     def _refine(self, query: QueryImage, feats: Features, pnp: PnPResult, q_idx: np.ndarray,
                 lm_ids: np.ndarray) -> Tuple[PnPResult, np.ndarray, np.ndarray]:
