@@ -107,8 +107,8 @@ OPTION_HELP = {
                           'than this share of the matches, other poses are tried (0: off)',
     'pose_support_px': 'Sampson distance (pixels) within which a verified match agrees with '
                        'the pose',
-    'prior_min_views': "Least accepted candidates of the prior's views a guided pose must "
-                       'rest on; with fewer, the unguided search answers',
+    'prior_min_views': "A guided pose on fewer of the prior's views (accepted candidates) "
+                       'is checked by the unguided search, whose pose wins with more inliers',
     'triangulate_matches': 'Give query matches seen by two reference views a 3D point from '
                            'their known poses, pooled with the landmarks for PnP',
 }
