@@ -90,8 +90,10 @@ def test_recording_is_byte_identical(walk_bag, tmp_path, ros_domain, ros_client,
                                '/unav/ground_truth', 'unav/status:std_msgs/msg/String')
     try:
         assert _wait_for_text(log, 'recording unav/status', recorder, 20), log.read_text()
+        # images are best effort: one sent before the recorder's side has matched the
+        # player's publisher is lost, and under the full suite's load that took over 0.3 s
         stats = play_bag(walk_bag, node=ros_client.node, rate=0.5, wait_for_subscribers_s=10,
-                         wait_topics=TOPICS)
+                         wait_topics=TOPICS, settle_s=2.0)
         assert stats.published == 27
         time.sleep(0.5)
         recorder.send_signal(signal.SIGINT)  # Ctrl-C: the bag is closed cleanly

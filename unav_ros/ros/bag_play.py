@@ -247,7 +247,7 @@ def play_bag(bag: PathLike, *, node: Any = None, rate: float = 1.0, loop: bool =
              wait_topics: Optional[Iterable[str]] = None, domain_id: Optional[int] = None,
              stop: Optional[threading.Event] = None, linger_s: float = 0.5,
              clock_hz: float = 0.0, clock_topics: Optional[Iterable[str]] = None,
-             clock_topics_all: bool = False) -> PlayStats:
+             clock_topics_all: bool = False, settle_s: float = SETTLE_S) -> PlayStats:
     """
     Play ``bag`` through rclpy with its original timing (scaled by ``rate``).
 
@@ -255,6 +255,9 @@ def play_bag(bag: PathLike, *, node: Any = None, rate: float = 1.0, loop: bool =
         of its own on ``domain_id`` (default: ``ROS_DOMAIN_ID``), closed at the end.
     :param wait_for_subscribers_s: first wait up to this long for subscribers on
         ``wait_topics`` (default: the image topics, or all topics).
+    :param settle_s: once they are there, wait this long more before the first message:
+        a subscriber in another process may not have matched the publisher yet, and a
+        best-effort message sent before it has is lost (like ``ros2 bag play --delay``).
     :param stop: set it to end the playback early (e.g. from another thread).
     :param linger_s: keep the publishers this long after the last message, so
         reliable messages still in flight are delivered.
@@ -266,7 +269,7 @@ def play_bag(bag: PathLike, *, node: Any = None, rate: float = 1.0, loop: bool =
     options = {'rate': rate, 'loop': loop, 'topics': topics, 'wait_s': wait_for_subscribers_s,
                'wait_topics': wait_topics, 'stop': stop, 'linger_s': linger_s,
                'clock_hz': clock_hz, 'clock_topics': clock_topics,
-               'clock_topics_all': clock_topics_all}
+               'clock_topics_all': clock_topics_all, 'settle_s': settle_s}
     if node is not None:
         return _play_on(node, bag, **options)
     client = RosClient(domain_id, 'unav_bag_player', isolated=False)
@@ -277,11 +280,11 @@ def play_bag(bag: PathLike, *, node: Any = None, rate: float = 1.0, loop: bool =
 
 
 def _play_on(node, bag, *, rate, loop, topics, wait_s, wait_topics, stop, linger_s, clock_hz,
-             clock_topics, clock_topics_all) -> PlayStats:
+             clock_topics, clock_topics_all, settle_s) -> PlayStats:
     player = BagPlayer(node, bag, topics, rate, loop, clock_hz, clock_topics, clock_topics_all)
     try:
         if wait_s > 0:
-            player.wait_for_subscribers(wait_s, wait_topics)
+            player.wait_for_subscribers(wait_s, wait_topics, settle_s)
         clock = ''
         if player.clock is not None:
             clock = ', /clock' + (f' at {player.clock_hz:g} Hz' if player.clock_hz > 0 else '') \
