@@ -39,6 +39,7 @@
     fallback_matches: 30
     k_step: 10
     k_max: 30
+    pnp_sure_inliers: 150        # a pose with fewer inliers: the next 10 candidates are tried too
     matcher: mnn                 # query matching ('' = the matcher that built the landmarks)
     position_rule: auto          # PnP when within pnp_max_disagreement_m of the paper's average
     pnp_max_disagreement_m: 5.0

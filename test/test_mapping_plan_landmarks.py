@@ -169,6 +169,46 @@ def test_a_view_without_landmarks_follows_the_whole_map():
     assert len(off.keypoint_ids[1]) == 0 and len(off.keypoint_ids[0]) == 0
 
 
+def test_a_view_with_few_landmarks_is_judged_by_the_map():
+    """
+    A view facing a wall close by gets few triangulated points, and noisy ones.
+
+    Eight landmarks, half of them 0.6 m off the wall 5 m away (beyond the 5 %
+    tolerance): judged by its own, the view (4 of 8 agree) would get no plan
+    landmark. Under a dozen, the map's landmarks decide (the other view's agree),
+    except next to a landmark that disagrees; a lone agreeing neighbour does not veto.
+    """
+    P, R, c = _camera()
+    uv = _grid()
+    xyz = _truth(uv, R, c)
+    ids_a = np.full(len(uv), -1)
+    tri_a = np.arange(0, len(uv), 3)
+    ids_a[tri_a] = np.arange(len(tri_a))
+    cols = 31                                      # _grid(): u fastest, 20 px x 10 px apart
+    few = np.array([r * cols + k for r in (14, 26) for k in (3, 11, 19, 27)])  # in the band
+    off = few[1::2]                                # every other one lies 0.6 m short
+    xyz_b = xyz[few].copy()
+    shift = np.isin(few, off)
+    depth = np.linalg.norm(xyz_b[shift] - c, axis=1, keepdims=True)
+    xyz_b[shift] = c + (xyz_b[shift] - c) * (1 - 0.6 / depth)
+    ids_b = np.full(len(uv), -1)
+    ids_b[few] = len(tri_a) + np.arange(len(few))
+    args = ([uv, uv], [ids_a, ids_b], np.concatenate([xyz[tri_a], xyz_b]),
+            np.stack([P, P]), np.stack([INTRINSICS, INTRINSICS]), ROOM_PX,
+            floorplan_frame_transform(MPP), MPP)
+    found = plan_landmarks(*args, radius_px=40.0)
+    kp = found.keypoint_ids[1]
+    assert len(kp) > 400                          # of about 520 whose ray meets the band
+    assert np.abs(found.xyz[found.landmark_rows[1]] - xyz[kp]).max() < 1e-3
+
+    def near(points):
+        return (np.linalg.norm(uv[kp][:, None] - uv[points][None], axis=2) <= 40).any(axis=1)
+    assert not near(off).any()                     # a disagreeing neighbour vetoes
+    assert near(np.setdiff1d(few, off)).sum() > 20  # an agreeing one does not
+    # judged by its own eight, as with a threshold of 5 checked landmarks: nothing
+    assert len(plan_landmarks(*args, radius_px=40.0, min_checked=5).keypoint_ids[1]) == 0
+
+
 def _plan_landmarks_of(map_dir, **options):
     """Run plan_landmarks on a built map's triangulated landmarks (seen by two views or more)."""
     data = mapfile.load_map(map_dir)

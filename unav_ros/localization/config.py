@@ -70,6 +70,8 @@ class LocalizerConfig:
     the refined one ``pnp_min_inliers``. With ``pnp_escalation``, a query whose
     candidates give no pose has K grown by ``k_step`` (up to ``k_max``) and the rule and
     PnP applied again (the paper grows K only when no candidate has enough matches).
+    A pose with fewer than ``pnp_sure_inliers`` inliers (0: off) is thin: K grows the
+    same way, and the pose of the larger K replaces it only with more inliers.
     With ``triangulate_matches``, query keypoints without a landmark that match two
     candidates (each with at least ``triangulation_min_matches`` verified matches) seen
     from different places get a 3D point from the two views' known poses
@@ -158,6 +160,7 @@ class LocalizerConfig:
     pnp_candidates: str = 'matched'
     position_rule: str = 'auto'
     pnp_escalation: bool = True
+    pnp_sure_inliers: int = 150
     triangulate_matches: bool = True
     triangulation_min_matches: int = 15
     triangulation_min_angle_deg: float = 2.0
@@ -208,7 +211,8 @@ class LocalizerConfig:
         for name in ('min_matches', 'fallback_matches', 'ivf_lists', 'max_image_side',
                      'num_threads', 'ransac_seed', 'evolution_min_inliers', 'evolution_max_views',
                      'triangulation_min_matches', 'focal_learn_fixes', 'focal_reset_failures',
-                     'focal_check_every', 'cascade_k', 'cascade_min_matches'):
+                     'focal_check_every', 'cascade_k', 'cascade_min_matches',
+                     'pnp_sure_inliers'):
             if int(getattr(self, name)) < 0:
                 raise ConfigError(f'{name} must be >= 0, got {getattr(self, name)}')
         if self.k_max < self.top_k:

@@ -264,7 +264,7 @@ class Localizer:
             with _timer(timings, 'retrieval'):
                 rows, _ = self.index.search(gdesc, cfg.k_max)
             result, state = self._search(query, feats, rows, cfg.top_k, cfg.k_step, cfg.k_max,
-                                         timings, check, log)
+                                         timings, check, log, cfg.pnp_sure_inliers)
         if few_views is not None:
             result, state, guided = self._second_opinion(few_views, (result, state))
         result.guided = guided
@@ -333,14 +333,16 @@ class Localizer:
 
     def _search(self, query: QueryImage, feats: Features, rows: np.ndarray, top_k: int,
                 k_step: int, k_max: int, timings: Dict[str, float], check: bool = False,
-                log: Optional[CascadeLog] = None):
+                log: Optional[CascadeLog] = None, sure_inliers: int = 0):
         """
         Match ranked candidates ``rows`` (growing K), estimate the pose and compose.
 
         Return (result, state): ``state`` is (pnp, query keypoint idx, landmark ids,
         [(matches, row)] of the accepted candidates) for map evolution, None on failure.
         ``log`` is the photo's matcher-cascade record (budget shared across calls);
-        the result's ``matchers`` are this call's.
+        the result's ``matchers`` are this call's. A pose with fewer than
+        ``sure_inliers`` inliers is thin: K grows as for no pose, and the pose of the
+        larger K replaces it only with more inliers.
         """
         cfg = self.config
         matched: List[np.ndarray] = []
@@ -364,6 +366,7 @@ class Localizer:
                                               k_used=selection.k,
                                               matchers=log.matchers[first_matcher:]), None
         weak = None  # the pose with most inliers below pnp_min_inliers, kept as a last resort
+        sure = None  # the pose with most inliers at or above it
         self._focal_check = None
         while True:
             with _timer(timings, 'pnp'):
@@ -372,16 +375,22 @@ class Localizer:
                 with _timer(timings, 'refine'):
                     pnp, q_idx, lm_ids = self._refine(query, feats, pnp, q_idx, lm_ids)
             strong = pnp.ok and pnp.num_inliers >= cfg.pnp_min_inliers
+            if strong and (sure is None or pnp.num_inliers > sure[0].num_inliers):
+                sure = (pnp, q_idx, lm_ids, selection)
             if pnp.ok and not strong and (weak is None or pnp.num_inliers > weak[0].num_inliers):
                 weak = (pnp, q_idx, lm_ids, selection)
             end = min(len(matched) + k_step, k_max, len(rows))
-            if strong or not cfg.pnp_escalation or end <= len(matched):
+            thin = sure is not None and sure[0].num_inliers < sure_inliers
+            if (sure is not None and not thin) or not cfg.pnp_escalation \
+                    or end <= len(matched):
                 break
-            # no pose: match the next k_step candidates too and apply the rule again
+            # no pose, or a thin one: match the next k_step candidates too, apply the rule again
             count(len(matched), end)
             selection = select_candidates([len(m) for m in matched], cfg.min_matches,
                                           cfg.fallback_matches)
-        if not strong and weak is not None:
+        if sure is not None:
+            pnp, q_idx, lm_ids, selection = sure
+        elif weak is not None:
             pnp, q_idx, lm_ids, selection = weak
         share, tried = None, 0
         if pnp.ok and cfg.pose_support_share > 0:

@@ -13,9 +13,14 @@ if the triangulated landmarks of the same view near it in the image (within
 ray, where there are ``min_neighbours`` or more. A keypoint on furniture in
 front of a wall, or one seen through a door the plan leaves open, has
 neighbours that disagree and gets nothing. A keypoint with no triangulated
-landmark near it gets the point if its view's landmarks agree with the plan as
-a whole, or, in a view with fewer than ``min_checked`` of them (a room mapped
-from one panorama has none), if the whole map's do.
+landmark near it, or a single one that agrees, gets the point if its view's
+landmarks agree with the plan as a whole, or, in a view with fewer than
+``min_checked`` of them (a room mapped from one panorama has none), if the whole
+map's do. A dozen landmarks are needed to judge a view by its own: a view facing
+a wall at arm's length gets few triangulated points, from partners that see
+that wall far off and at a slant, and 0.1-0.5 m of their depth error then
+outvotes a plan that is right (5 of 6 such views on the small synthetic
+buildings, seeds 0-4, had every plan point within 0.1 m of the true wall).
 
 The floor is a plane too (``planes``): its height comes from the map's
 triangulated landmarks (:func:`fit_plane`: the height that the largest share
@@ -265,7 +270,7 @@ def plan_landmarks(keypoints: Sequence[np.ndarray], landmark_ids: Sequence[np.nd
                    meters_per_pixel: float, band_m: Tuple[float, float] = (-1.2, 0.5),
                    radius_px: float = 40.0, min_neighbours: int = 2,
                    min_agreement: float = 0.75, depth_tol: float = 0.05,
-                   depth_tol_m: float = 0.1, min_checked: int = 5, planes: bool = True,
+                   depth_tol_m: float = 0.1, min_checked: int = 12, planes: bool = True,
                    plane_max_depth_m: float = 15.0, floor_m: Optional[float] = None,
                    ceiling_m: Optional[float] = None,
                    ceiling_over_floor_m: Optional[float] = None) -> PlanLandmarks:
@@ -319,8 +324,9 @@ def plan_landmarks(keypoints: Sequence[np.ndarray], landmark_ids: Sequence[np.nd
         if tri.any() and len(want):
             near = cKDTree(kps[tri]).query_ball_point(kps[want], radius_px)
             agree_f = agrees.astype(np.float64)
+            # too few neighbours to vote: the view's verdict, unless one of them disagrees
             keep = np.array([agree_f[n].mean() >= min_agreement if len(n) >= min_neighbours
-                             else (fallback and not len(n)) for n in near], bool)
+                             else (fallback and bool(agree_f[n].all())) for n in near], bool)
         else:
             keep = np.full(len(want), fallback)
         chosen = want[keep].astype(np.int64)

@@ -109,6 +109,9 @@ OPTION_HELP = {
                        'the pose',
     'prior_min_views': "A guided pose on fewer of the prior's views (accepted candidates) "
                        'is checked by the unguided search, whose pose wins with more inliers',
+    'pnp_sure_inliers': 'A pose with fewer PnP inliers is thin: the next candidates are '
+                        'matched too, and their pose wins with more inliers (0: off; the '
+                        'search near the tracked pose does not do this)',
     'triangulate_matches': 'Give query matches seen by two reference views a 3D point from '
                            'their known poses, pooled with the landmarks for PnP',
 }
