@@ -23,17 +23,42 @@ def test_view_depth_follows_floor_plan_headings():
     assert view_depth_m(ROOM[:1], 1.0, 1.0, 270.0) == math.inf
 
 
-def test_model_answers_rarely_facing_a_wall_and_precisely_in_the_open():
+def test_model_at_a_wall_answers_with_look_alikes_that_stay_and_precisely_in_the_open():
+    """
+    Facing a wall 0.3 m ahead, about half the frames answer, some at a look-alike place.
+
+    Standing there, the look-alike is the same place every frame; over many places
+    about the band's share are outliers, with fewer inliers than the good fixes.
+    Facing 3.5 m of room, nearly every frame answers within centimetres.
+    """
     model = LocalizerModel(ROOM, np.random.default_rng(0))
-    near = [model.localize(3.7, 1.5, 0.0) for _ in range(400)]      # wall 0.3 m ahead
     far = [model.localize(0.5, 1.5, 0.0) for _ in range(400)]       # wall 3.5 m ahead
-    assert sum(f is not None for f in near) / 400 < 0.15
     assert sum(f is not None for f in far) / 400 > 0.95
     errors = [math.hypot(f[0] - 0.5, f[1] - 1.5) for f in far if f is not None]
     assert np.median(errors) < 0.1
     assert model.band(0.3) is BANDS[0] and model.band(10.0) is BANDS[-1]
+    near = [model.localize(3.7, 1.5, 0.0) for _ in range(400)]      # wall 0.3 m ahead
+    answered = [f for f in near if f is not None]
+    assert 0.35 < len(answered) / 400 < 0.65
+    wrong = {(round(f[0], 9), round(f[1], 9)) for f in answered
+             if math.hypot(f[0] - 3.7, f[1] - 1.5) > 1.0}
+    assert len(wrong) <= 1                                           # one place, one answer
+    fine = LocalizerModel(ROOM, np.random.default_rng(1), cell_m=0.01)
+    fixes = [(y, fine.localize(3.7, y, 0.0)) for y in np.linspace(0.1, 2.9, 2000)]
+    fixes = [(y, f) for y, f in fixes if f is not None]
+    out = [math.hypot(f[0] - 3.7, f[1] - y) > 1.0 for y, f in fixes]
+    assert abs(np.mean(out) - BANDS[0].outlier) < 0.05
+    inliers = np.array([f[3] for _, f in fixes])
+    assert np.median(inliers[np.array(out)]) < 0.5 * np.median(inliers[~np.array(out)])
+    # with the map's panoramas, a look-alike fix lies near one of them (inside the building)
+    places = np.array([[1.0, 1.0], [2.0, 2.5]])
+    mapped = LocalizerModel(ROOM, np.random.default_rng(2), cell_m=0.01, places_m=places)
+    wrong = [f for f in (mapped.localize(3.7, y, 0.0) for y in np.linspace(0.1, 2.9, 500))
+             if f is not None and math.hypot(f[0] - 3.7, f[1] - 1.5) > 1.5]
+    assert len(wrong) > 20
+    assert all(np.hypot(*(places - f[:2]).T).min() < 0.6 for f in wrong)
     perfect = LocalizerModel(ROOM, np.random.default_rng(0), PERFECT, sigma_yaw_deg=0.0)
-    assert perfect.localize(3.7, 1.5, 10.0) == (3.7, 1.5, 10.0)
+    assert perfect.localize(3.7, 1.5, 10.0)[:3] == (3.7, 1.5, 10.0)
 
 
 def test_node_parameters_merge_the_sections_that_reach_the_node(tmp_path):

@@ -6,23 +6,33 @@ through ``localizer_node``: about six minutes per trial on this CPU. Guidance is
 developed faster against this model (``unav trial --localizer model``, seconds per
 trial), which draws each frame's fix from what the real localizer did in the
 closed-loop trials, by the depth of the wall straight ahead of the camera (the
-centre ray). Measured on the three trials of ``unav trial --seed 0 --n 3 --map full``
-(560 frames; pose released to the planner / its error):
+centre ray). Measured on the 18 node trials of stop 37 (``unav trial --seed 0 --n 6
+--map default``, three code versions of that stop, 3,338 frames; the fix of every
+frame against the true pose; an outlier is more than 1 m off):
 
-==============  ========  ===============  ==================
-depth ahead     released  error median     error p90
-==============  ========  ===============  ==================
-< 0.5 m         5 %       2.0 m            2.2 m
-0.5 - 1 m       20 %      0.41 m           0.62 m
-1 - 1.5 m       76 %      0.60 m           2.7 m
-1.5 - 2.5 m     98 %      0.35 m           1.5 m
->= 2.5 m        99 %      0.04 - 0.05 m    0.3 m
-==============  ========  ===============  ==================
+============  ========  ==========  ============  ===========  =================
+depth ahead   answered  outliers    good: error   PnP inliers  outliers: how far
+              (a fix)   (of fixes)  median        good / out   (10-90 %)
+============  ========  ==========  ============  ===========  =================
+< 0.5 m       49 %      24 %        0.13 m        278 / 66     1.2 - 11.6 m
+0.5 - 1 m     89 %      46 %        0.015 m       184 / 42     2.2 - 10.0 m
+1 - 1.5 m     99 %      22 %        0.010 m       210 / 74     2.9 - 9.4 m
+1.5 - 2.5 m   100 %     1 %         0.013 m       394 / 63     3.3 - 15.4 m
+>= 2.5 m      100 %     2 %         0.019 m       420 / 49     1.7 - 13.6 m
+============  ========  ==========  ============  ===========  =================
 
-A camera facing a plain wall at arm's length sees too little to localize; a third
-of those trials' frames were such views, after the traveller walked into a wall.
-The model's fixes go through the real tracker, so an outlier is gated as it would
-be. It is a model: the figures that count come from the real nodes.
+A camera facing a wall or a door at arm's length mostly answers, and a third of those
+answers are a look-alike place metres away, its heading anywhere (median 100-175 deg
+off), with few inliers: the same wrong place frame after frame while the traveller
+stands there. So an outlier is drawn per place (``cell_m``, ``cell_deg``), not per
+frame: a traveller who stands, or turns slowly, keeps getting the same wrong fix; it
+puts the camera near one of the map's panoramas at the measured distance (a wrong
+candidate's pose lies near that candidate), so always inside the building.
+(The model of stop 31, from three trials of an older localizer, had it the other way
+round: 5 % of frames answered at a wall, 80 % of them outliers 1-3 m off.) The
+model's fixes go through the real tracker with their inlier counts, so an outlier is
+gated, and a weak fix weighed, as it would be. It is a model: the figures that count
+come from the real nodes.
 """
 
 from dataclasses import dataclass
@@ -39,15 +49,22 @@ class Band:
     below_m: float
     answer: float          # probability that the frame localizes
     sigma_m: float         # position error per axis of a good fix
-    outlier: float         # probability that a fix is an outlier
+    outlier: float         # probability that a fix is an outlier (per place, see the doc)
     outlier_m: Tuple[float, float] = (1.0, 3.0)   # an outlier's distance, uniform
+    inliers: float = 400.0           # median PnP inliers of a good fix
+    outlier_inliers: float = 60.0    # ... of an outlier
 
 
 #: The measured bands of the module docstring (last: any depth).
-BANDS = (Band(0.5, 0.05, 0.4, 0.8), Band(1.0, 0.2, 0.3, 0.1), Band(1.5, 0.76, 0.3, 0.3),
-         Band(2.5, 0.98, 0.25, 0.15), Band(math.inf, 0.99, 0.04, 0.04))
+BANDS = (Band(0.5, 0.49, 0.11, 0.24, (1.2, 11.6), 278, 66),
+         Band(1.0, 0.89, 0.013, 0.46, (2.2, 10.0), 184, 42),
+         Band(1.5, 0.99, 0.009, 0.22, (2.9, 9.4), 210, 74),
+         Band(2.5, 1.0, 0.011, 0.01, (3.3, 15.4), 394, 63),
+         Band(math.inf, 1.0, 0.016, 0.02, (1.7, 13.6), 420, 49))
 #: A localizer that answers every frame with the true pose: guidance alone is judged.
 PERFECT = (Band(math.inf, 1.0, 0.0, 0.0),)
+#: Spread of the inlier counts around a band's median (log-normal, natural log).
+INLIER_SPREAD = 0.5
 
 
 @dataclass
@@ -57,9 +74,13 @@ class LocalizerModel:
     walls_m: np.ndarray
     rng: np.random.Generator
     bands: Sequence[Band] = BANDS
-    sigma_yaw_deg: float = 1.0
-    outlier_yaw_deg: float = 15.0
-    reported_sigma_m: float = 0.1   # the covariance a PnP fix reports
+    sigma_yaw_deg: float = 0.3
+    outlier_yaw_deg: float = 180.0   # an outlier's heading error, uniform within +-
+    reported_sigma_m: float = 0.1    # the covariance a PnP fix reports
+    cell_m: float = 1.0              # an outlier is drawn once per place and heading
+    cell_deg: float = 30.0
+    seed: int = 0
+    places_m: Optional[np.ndarray] = None   # where look-alikes are (the map's panoramas)
 
     def __post_init__(self) -> None:
         self.walls_m = np.asarray(self.walls_m, np.float64).reshape(-1, 2, 2)
@@ -69,19 +90,45 @@ class LocalizerModel:
         return next(b for b in self.bands if depth_m < b.below_m)
 
     def localize(self, x_m: float, y_m: float, heading_deg: float
-                 ) -> Optional[Tuple[float, float, float]]:
-        """Return a fix ``(x_m, y_m, heading_deg)`` of the true pose, or None (no answer)."""
+                 ) -> Optional[Tuple[float, float, float, int]]:
+        """Return a fix ``(x_m, y_m, heading_deg, inliers)`` of the true pose, or None."""
         band = self.band(view_depth_m(self.walls_m, x_m, y_m, heading_deg))
         rng = self.rng
         if rng.random() >= band.answer:
             return None
-        if rng.random() < band.outlier:
-            r = rng.uniform(*band.outlier_m)
-            a = rng.uniform(0.0, 2.0 * math.pi)
-            return (x_m + r * math.cos(a), y_m + r * math.sin(a),
-                    heading_deg + rng.normal(0.0, self.outlier_yaw_deg))
+        place = np.random.default_rng([self.seed, int(math.floor(x_m / self.cell_m)) % 100003,
+                                       int(math.floor(y_m / self.cell_m)) % 100003,
+                                       int(math.floor((heading_deg % 360.0) / self.cell_deg)),
+                                       int(band.below_m * 10) if math.isfinite(band.below_m)
+                                       else 999])
+        if place.random() < band.outlier:
+            turn = place.uniform(-self.outlier_yaw_deg, self.outlier_yaw_deg)
+            x, y = self._look_alike(place, x_m, y_m, band.outlier_m)
+            return x, y, heading_deg + turn, self._inliers(band.outlier_inliers)
         dx, dy = rng.normal(0.0, band.sigma_m, 2)
-        return x_m + dx, y_m + dy, heading_deg + rng.normal(0.0, self.sigma_yaw_deg)
+        return (x_m + dx, y_m + dy, heading_deg + rng.normal(0.0, self.sigma_yaw_deg),
+                self._inliers(band.inliers))
+
+    def _look_alike(self, place: np.random.Generator, x_m: float, y_m: float,
+                    range_m: Tuple[float, float]) -> Tuple[float, float]:
+        """
+        Return where an outlier puts the camera: near a panorama ``range_m`` away.
+
+        A wrong candidate's PnP pose lies near that candidate's panorama, inside the
+        building; without ``places_m``, anywhere at that distance.
+        """
+        r = place.uniform(*range_m)
+        a = place.uniform(0.0, 2.0 * math.pi)
+        if self.places_m is not None and len(self.places_m):
+            d = np.hypot(self.places_m[:, 0] - x_m, self.places_m[:, 1] - y_m)
+            near = np.nonzero((d >= range_m[0]) & (d <= range_m[1]))[0]
+            if len(near):
+                x, y = self.places_m[int(place.choice(near))]
+                return float(x + r * 0.05 * math.cos(a)), float(y + r * 0.05 * math.sin(a))
+        return x_m + r * math.cos(a), y_m + r * math.sin(a)
+
+    def _inliers(self, median: float) -> int:
+        return max(1, int(round(median * math.exp(self.rng.normal(0.0, INLIER_SPREAD)))))
 
 
 def view_depth_m(walls_m: np.ndarray, x_m: float, y_m: float, heading_deg: float) -> float:

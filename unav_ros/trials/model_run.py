@@ -98,14 +98,17 @@ class ModelTrialRun(TrialRun):
         localizer_params = node_parameters(params_file, 'localizer_node')
         self.guidance = Guidance(self.map.planner, _config(GuidanceConfig, planner_params))
         self.tracking = bool(localizer_params.get('tracking', True))
-        walls = walls_of_map(load_map(map_dir, with_features=False))
+        data = load_map(map_dir, with_features=False)
+        walls = walls_of_map(data)
         self.tracker = Tracker(_config(TrackerConfig, localizer_params).check(), walls)
         self.speech = _Speech(node_parameters(params_file, 'speech_node'), lambda: self.t)
         full = site.walls_z_m[:, 0] <= 0.0
         self.model = LocalizerModel(site.walls_m[full],
                                     np.random.default_rng([spec.seed, spec.index, 13]),
                                     PERFECT if perfect else BANDS,
-                                    sigma_yaw_deg=0.0 if perfect else 1.0)
+                                    sigma_yaw_deg=0.0 if perfect else 0.3,
+                                    seed=spec.seed * 1000 + spec.index,
+                                    places_m=_panoramas_m(data))
         self._route_said = None
 
     def run(self) -> TrialResult:
@@ -134,10 +137,11 @@ class ModelTrialRun(TrialRun):
             if self.tracking:
                 self.tracker.predict(stamp_s)
             return None, {'ok': False, 'tracked': False, 'reason': NO_ANSWER}
-        x, y, heading = answer
+        x, y, heading, inliers = answer
         sigma = self.model.reported_sigma_m
         self._record_raw(stamp_s, x, y, heading, sigma)
-        fix = make_fix(stamp_s, x, y, heading_to_yaw(heading), np.eye(2) * sigma ** 2, 'pnp')
+        fix = make_fix(stamp_s, x, y, heading_to_yaw(heading), np.eye(2) * sigma ** 2, 'pnp',
+                       inliers)
         if not self.tracking:
             return (stamp_s, x, y, heading, sigma, math.degrees(fix.sigma_yaw)), \
                 {'ok': True, 'tracked': True}
@@ -210,3 +214,11 @@ def default_params_file() -> Path:
         return Path(get_package_share_directory('unav_ros')) / 'config' / 'backpack.yaml'
     except (ImportError, LookupError):
         return Path(__file__).resolve().parents[2] / 'config' / 'backpack.yaml'
+
+
+def _panoramas_m(map_data) -> Optional[np.ndarray]:
+    """Return the map's panorama positions (M, 2) in the trial's metres, or None."""
+    if not map_data.meters_per_pixel or not len(map_data.views):
+        return None
+    return np.unique(np.asarray(map_data.views.positions_px, np.float64), axis=0) \
+        * float(map_data.meters_per_pixel)
