@@ -361,6 +361,10 @@ def test_a_suspect_pose_during_navigation_is_not_said_unreachable(planner):
     assert g.state == 'waiting' and g.route is None
     [again] = g.update_pose(*px(3, 0), 0.0, 20.0)
     assert again.text.startswith('Route to Room 101') and g.state == 'navigating'
+    # the same place with no route, pose after pose: said like lost localization
+    said = [g.update_pose(*px(5, 5), 0.0, 30.0 + k) for k in range(3)]
+    assert said[0] == [] and said[1] == []
+    assert [p.kind for p in said[2]] == ['lost'], said
 
 
 def test_a_re_plan_needs_two_poses_astray(planner):

@@ -147,6 +147,7 @@ class Guidance:
         self._last_step: Optional[Prompt] = None
         self.imprecise = 0   # poses in a row less precise than max_position_sigma_m
         self._routed = False  # a route to the destination was planned at least once
+        self._unroutable = 0  # poses in a row, since then, with no route from them
         self._lost_said = False  # 'turn slowly' was asked since the last believed pose
         self._start_poses: List[np.ndarray] = []  # the latest poses while waiting to start
         self._astray = 0   # poses in a row off the route or walking back along it
@@ -313,9 +314,15 @@ class Guidance:
             if self._routed:
                 # it was reachable from an earlier pose: this one is suspect (a wrong
                 # localization outside the building or in a shut-in corner), so keep
-                # the traveller on the last instruction and plan again from the next
+                # the traveller on the last instruction and plan again from the next;
+                # the same wrong place again and again (a look-alike seen while standing)
+                # is said like lost localization, so that the traveller turns and the
+                # camera sees something else (model trials whose look-alike fixes could
+                # lie outside the building: two travellers stood waiting for a route
+                # until the time ran out)
                 self.state, self.route, self.legs = WAITING, None, []
-                return []
+                self._unroutable += 1
+                return self._lost_after(self._unroutable, now)
             if exc.reason == 'unreachable':
                 self.state = IDLE
             else:
@@ -323,6 +330,7 @@ class Guidance:
             return self._say([Prompt(wording.unreachable(self.destination), urgent=True,
                                      kind='error')], now)
         self.route = route
+        self._unroutable = 0
         self._field = None
         if self.config.robust_steps:
             field = GoalField(self.planner.index.segments, route.points_px,
