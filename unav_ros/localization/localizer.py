@@ -375,10 +375,11 @@ class Localizer:
                 with _timer(timings, 'refine'):
                     pnp, q_idx, lm_ids = self._refine(query, feats, pnp, q_idx, lm_ids)
             strong = pnp.ok and pnp.num_inliers >= cfg.pnp_min_inliers
+            # each kept with the focal check its PnP made, restored with it below
             if strong and (sure is None or pnp.num_inliers > sure[0].num_inliers):
-                sure = (pnp, q_idx, lm_ids, selection)
+                sure = (pnp, q_idx, lm_ids, selection, self._focal_check)
             if pnp.ok and not strong and (weak is None or pnp.num_inliers > weak[0].num_inliers):
-                weak = (pnp, q_idx, lm_ids, selection)
+                weak = (pnp, q_idx, lm_ids, selection, self._focal_check)
             end = min(len(matched) + k_step, k_max, len(rows))
             thin = sure is not None and sure[0].num_inliers < sure_inliers
             if (sure is not None and not thin) or not cfg.pnp_escalation \
@@ -389,9 +390,9 @@ class Localizer:
             selection = select_candidates([len(m) for m in matched], cfg.min_matches,
                                           cfg.fallback_matches)
         if sure is not None:
-            pnp, q_idx, lm_ids, selection = sure
+            pnp, q_idx, lm_ids, selection, self._focal_check = sure
         elif weak is not None:
-            pnp, q_idx, lm_ids, selection = weak
+            pnp, q_idx, lm_ids, selection, self._focal_check = weak
         share, tried = None, 0
         if pnp.ok and cfg.pose_support_share > 0:
             with _timer(timings, 'support'):
