@@ -92,3 +92,25 @@ def test_model_trial_uses_the_shipped_parameters_and_arrives(small_site, small_m
     assert result.routes and result.fixes and len(result.raw_fixes) >= len(result.fixes)
     assert len(result.answers) == result.metrics['frames']
     assert sum(a['ok'] for a in result.answers) == len(result.raw_fixes)
+
+
+def test_an_arrival_said_before_the_time_limit_is_heard_to_its_end(
+        small_site, small_map, tmp_path):
+    """
+    The limit falls inside "You have arrived": the traveller still hears it and arrives.
+
+    Begun after the limit, it is not said in time: a timeout.
+    """
+    from unav_ros.trials.runner import TrialSettings
+    site = load_site(small_site)
+    planner = load_map_planner(small_map).planner
+    spec = min(make_trials(site, planner, 0, 12, deviation_share=0.0), key=lambda s: s.route_m)
+    full = run_model_trial(site, small_map, spec, tmp_path / 'full', perfect=True)
+    [arrival] = [u for u in full.utterances if u.kind == 'arrived']
+    assert full.metrics['success'] and arrival.end_s - arrival.start_s > 1.0
+    inside = run_model_trial(site, small_map, spec, tmp_path / 'inside',
+                             TrialSettings(time_limit_s=arrival.start_s + 0.5), perfect=True)
+    assert inside.metrics['end'] == 'arrived' and inside.metrics['success']
+    before = run_model_trial(site, small_map, spec, tmp_path / 'before',
+                             TrialSettings(time_limit_s=arrival.start_s - 0.5), perfect=True)
+    assert before.metrics['end'] == 'timeout' and not before.metrics['success']

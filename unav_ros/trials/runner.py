@@ -363,10 +363,22 @@ class TrialRun:
             self._last_moved_s, self._last_xy = self.t, xy
         if self.t - self._last_moved_s > cfg.stuck_s:
             return 'stuck'
-        if self.t >= limit:
+        if self.t >= limit and not self._hearing_arrival(limit):
             return 'timeout'
         self.t = round(self.t + cfg.dt_s, 6)
         return None
+
+    def _hearing_arrival(self, limit: float) -> bool:
+        """
+        Tell whether "You have arrived", begun before ``limit``, is still being spoken.
+
+        The traveller acts on a sentence when it ends; an arrival said in time is heard
+        to its end (a node trial's arrival, said 0.65 m from the door 4 s before the
+        limit, ended 0.4 s after it and was counted a timeout).
+        """
+        last = self.utterances[-1] if self.utterances else None
+        return (last is not None and last.kind == 'arrived' and last.start_s < limit
+                and self.t < last.end_s + 1.0)
 
     def _await_status(self, graph: _Graph, stamp_s: float) -> Optional[Dict[str, Any]]:
         """Wait (real time; the simulated clock stands) for the localizer's answer."""
