@@ -36,6 +36,14 @@ def _grid():
     return np.stack([u.ravel(), v.ravel()], 1)
 
 
+def _every_third(n):
+    """Return landmark ids for n keypoints, a third triangulated (every third one), and those."""
+    ids = np.full(n, -1)
+    tri = np.arange(0, n, 3)
+    ids[tri] = np.arange(len(tri))
+    return ids, tri
+
+
 def test_cast_to_walls_hits_the_nearest_wall():
     """A ray meets the nearest wall in front of it; one parallel to every wall meets none."""
     walls = np.array([[[4.0, -1.0], [4.0, 1.0]], [[2.0, -1.0], [2.0, 1.0]]])
@@ -49,9 +57,7 @@ def test_plan_landmarks_lie_on_the_wall_and_reproject_exactly():
     P, R, c = _camera()
     uv = _grid()
     xyz_true = _truth(uv, R, c)
-    ids = np.full(len(uv), -1)
-    tri = np.arange(0, len(uv), 3)                 # a third triangulated (exactly)
-    ids[tri] = np.arange(len(tri))
+    ids, tri = _every_third(len(uv))               # a third triangulated (exactly)
     found = plan_landmarks([uv], [ids], xyz_true[tri], P[None], INTRINSICS[None], ROOM_PX,
                            floorplan_frame_transform(MPP), MPP)
     kp, rows = found.keypoint_ids[0], found.landmark_rows[0]
@@ -85,9 +91,7 @@ def test_floor_landmarks_from_the_floor_plane_the_landmarks_show():
     down = R[:, 1]
     t = 1.5 / (rays @ down)
     xyz_true = c + t[:, None] * rays
-    ids = np.full(len(uv), -1)
-    tri = np.arange(0, len(uv), 3)
-    ids[tri] = np.arange(len(tri))
+    ids, tri = _every_third(len(uv))
     args = ([uv], [ids], xyz_true[tri], P[None], INTRINSICS[None], ROOM_PX,
             floorplan_frame_transform(MPP), MPP)
     found = plan_landmarks(*args)
@@ -135,9 +139,7 @@ def test_keypoints_on_furniture_get_no_plan_landmark():
     xyz = _truth(uv, R, c)
     box = (uv[:, 0] < 320)                        # the left half sees a cabinet 3 m away
     xyz[box] = c + (xyz[box] - c) * (3.0 / (10.0 - c[0]))
-    ids = np.full(len(uv), -1)
-    tri = np.arange(0, len(uv), 3)
-    ids[tri] = np.arange(len(tri))
+    ids, tri = _every_third(len(uv))
     found = plan_landmarks([uv], [ids], xyz[tri], P[None], INTRINSICS[None], ROOM_PX,
                            floorplan_frame_transform(MPP), MPP, radius_px=30.0)
     kp = found.keypoint_ids[0]
@@ -156,9 +158,7 @@ def test_a_view_without_landmarks_follows_the_whole_map():
     P, R, c = _camera()
     uv = _grid()
     xyz = _truth(uv, R, c)
-    ids_a = np.full(len(uv), -1)
-    tri = np.arange(0, len(uv), 3)
-    ids_a[tri] = np.arange(len(tri))
+    ids_a, tri = _every_third(len(uv))
     ids_b = np.full(len(uv), -1)                  # the second view: no landmark at all
     args = ([uv, uv], [ids_a, ids_b])
     rest = (np.stack([P, P]), np.stack([INTRINSICS, INTRINSICS]), ROOM_PX,
@@ -181,9 +181,7 @@ def test_a_view_with_few_landmarks_is_judged_by_the_map():
     P, R, c = _camera()
     uv = _grid()
     xyz = _truth(uv, R, c)
-    ids_a = np.full(len(uv), -1)
-    tri_a = np.arange(0, len(uv), 3)
-    ids_a[tri_a] = np.arange(len(tri_a))
+    ids_a, tri_a = _every_third(len(uv))
     cols = 31                                      # _grid(): u fastest, 20 px x 10 px apart
     few = np.array([r * cols + k for r in (14, 26) for k in (3, 11, 19, 27)])  # in the band
     off = few[1::2]                                # every other one lies 0.6 m short

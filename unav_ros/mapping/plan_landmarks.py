@@ -19,8 +19,8 @@ landmarks agree with the plan as a whole, or, in a view with fewer than
 map's do. A dozen landmarks are needed to judge a view by its own: a view facing
 a wall at arm's length gets few triangulated points, from partners that see
 that wall far off and at a slant, and 0.1-0.5 m of their depth error then
-outvotes a plan that is right (5 of 6 such views on the small synthetic
-buildings, seeds 0-4, had every plan point within 0.1 m of the true wall).
+outvotes a plan that is right (in each of the six such views of small synthetic
+seeds 0 and 3, 99-100 % of the plan points lay within 0.1 m of the true wall).
 
 The floor is a plane too (``planes``): its height comes from the map's
 triangulated landmarks (:func:`fit_plane`: the height that the largest share

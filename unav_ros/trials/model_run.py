@@ -217,8 +217,9 @@ def default_params_file() -> Path:
 
 
 def _panoramas_m(map_data) -> Optional[np.ndarray]:
-    """Return the map's panorama positions (M, 2) in the trial's metres, or None."""
-    if not map_data.meters_per_pixel or not len(map_data.views):
+    """Return the map's panorama positions (M, 2, sorted) in the trial's metres, or None."""
+    positions = map_data.reference_positions_px()
+    if not map_data.meters_per_pixel or not positions:
         return None
-    return np.unique(np.asarray(map_data.views.positions_px, np.float64), axis=0) \
+    return np.unique(np.array(list(positions.values()), np.float64), axis=0) \
         * float(map_data.meters_per_pixel)
