@@ -141,8 +141,10 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # found again: the current step from the new heading once a second pose agrees
         # (x = 18, walking west at 1 m/s: said from 4 m on, just past the branch's mouth)
         "Turn left to 8 o'clock, then walk 5 feet",
-        # this walker is at the corner already facing south: straight ahead, to the room
-        'Walk straight ahead 13 feet',
+        # this walker turns south at the corner while that step is still being said (it
+        # does not listen): the next step waits for the sentence to end (a turn said on
+        # top of one being said is made on top of it), 1 m further south
+        'Walk straight ahead 10 feet',
         "!You have arrived at Room 101, on your left at 9 o'clock",
     ]
     assert g.replans == 2
@@ -330,6 +332,26 @@ def test_a_corner_reached_before_the_last_step_is_walked_waits_for_it(planner):
     # second step on top of it (it was said at once, and turned on top of the first)
     assert g.update_pose(*g._point_at(due_m + 0.1), heading, 31.0) == []
     [turn] = g.update_pose(*g._point_at(due_m + 0.7), heading, 40.0)   # walked on: the turn
+    assert g._leg == 1 and 'right' in turn.text.lower(), turn.text
+
+
+def test_no_turn_is_said_while_the_last_step_is_still_being_said(planner):
+    """A corner reached while a step is being spoken waits for its end, however far walked."""
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1, look_ahead_m=0.0,
+                                         **EXACT_TURNS))
+    g.update_pose(*px(2.0, 0.0), 0.0, 0.0)
+    g.set_destination('Room 101', 0.0)
+    due_m = g.legs[1].start_m - g.config.turn_radius_m
+    heading = g.legs[0].heading_deg
+    assert g.update_pose(*g._point_at(due_m - 0.7), heading, 20.0) == []
+    [step] = g.next_step(30.0)
+    spoken_until = g._walk_start_s
+    assert g._leg == 0 and spoken_until > 31.0, (step.text, spoken_until)
+    # 0.8 m on, past where the turn is due, with the sentence not yet ended: a turn said
+    # now is queued behind it and made on top of it (closed-loop trials, perfect
+    # localizer: two 'turn left to 10 o'clock' in a row turned a traveller 150 deg)
+    assert g.update_pose(*g._point_at(due_m + 0.1), heading, 31.0) == []
+    [turn] = g.update_pose(*g._point_at(due_m + 0.2), heading, spoken_until + 0.1)
     assert g._leg == 1 and 'right' in turn.text.lower(), turn.text
 
 

@@ -152,6 +152,7 @@ class Guidance:
         self._start_poses: List[np.ndarray] = []  # the latest poses while waiting to start
         self._astray = 0   # poses in a row off the route or walking back along it
         self._step_along = 0.0   # progress when the last step was said
+        self._step_px: Optional[np.ndarray] = None   # and where the traveller stood then
         self._walk_from: Optional[np.ndarray] = None   # where the last step was said
         self._walk_m: Optional[float] = None   # and how far it said to walk
         self._walk_start_s = math.inf   # when that sentence is likely to have been heard
@@ -396,17 +397,20 @@ class Guidance:
         while reached + 1 < len(self.legs) and \
                 along >= self.legs[reached + 1].start_m - cfg.turn_radius_m:
             reached += 1
-        if reached > self._leg and along - self._step_along < 0.5 * min(
-                1.0, self.legs[self._leg].length_m):
-            # not walked since the last step was said (it may still be being spoken or
-            # turned): a new direction now would be said from a heading about to change
+        if reached > self._leg and (self._now < self._walk_start_s or self._walked_since_step_m(
+                along) < 0.5 * min(1.0, self.legs[self._leg].length_m)):
+            # not walked since the last step was said, or that step is still being spoken
+            # (or turned): a new direction now would be said from a heading about to change,
+            # and made on top of the last one (closed-loop trials, perfect localizer: at a
+            # door the projection onto the route jumped 0.5 m while the traveller stood, and
+            # a second 'turn left to 10 o'clock' said as the first ended turned it 150 deg)
             return []
         if reached > self._leg and self._look_ahead_walk:
             # told 'in 10 feet, turn left', the traveller makes that turn itself: a turn
             # said now, from the heading before it, was made on top of it (a closed-loop
             # traveller walked back the way it came); the step comes once it stands, or
             # once it walks on more than LOOK_AHEAD_SLACK_M past where it was to turn
-            self._step_along = along
+            self._step_along, self._step_px = along, self.position_px.copy()
             self._leg = reached
             self._held_turn = True
             return []
@@ -660,11 +664,27 @@ class Guidance:
         # (from the heading it is about to leave; a walked step's next step kept the
         # progress of the turn before, and the next pose said a second turn at once)
         self._step_along = self.progress_m
+        self._step_px = None if self.position_px is None else self.position_px.copy()
         # the traveller starts walking when the sentence ends: from then on it counts
         self._walk_from = None
         self._walk_m = step.walk_m
         self._walk_start_s = self._now + SECONDS_PER_WORD * len(prompt.text.split())
         return prompt
+
+    def _walked_since_step_m(self, along: float) -> float:
+        """
+        Return how far (m) the traveller has got since the last step was said.
+
+        The lesser of the progress along the route and the straight distance from where
+        it stood: near a corner the projection onto the route jumps with a few
+        centimetres of the pose.
+        """
+        progress = along - self._step_along
+        if self._step_px is None:
+            return progress
+        moved = float(np.linalg.norm(self.position_px - self._step_px)) * \
+            self.planner.meters_per_pixel
+        return min(progress, moved)
 
     def _agrees_with_previous(self) -> bool:
         """Tell whether the pose before, close in time, is near this one (place, heading)."""
