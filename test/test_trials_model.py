@@ -43,6 +43,12 @@ def test_model_at_a_wall_answers_with_look_alikes_that_stay_and_precisely_in_the
     wrong = {(round(f[0], 9), round(f[1], 9)) for f in answered
              if math.hypot(f[0] - 3.7, f[1] - 1.5) > 1.0}
     assert len(wrong) <= 1                                           # one place, one answer
+    # and about one inlier count: the place's, give or take the frame (a look-alike strong
+    # enough to re-localize the tracker is so every frame, or never)
+    y = next(y for y in np.arange(0.25, 3.0, 1.0) if _look_alike_at(model, 3.7, y))
+    stand = [f[3] for f in (model.localize(3.7, y, 0.0) for _ in range(200))
+             if f is not None and math.hypot(f[0] - 3.7, f[1] - y) > 1.0]
+    assert len(stand) > 50 and np.std(np.log(stand)) < 0.4, np.std(np.log(stand))
     fine = LocalizerModel(ROOM, np.random.default_rng(1), cell_m=0.01)
     fixes = [(y, fine.localize(3.7, y, 0.0)) for y in np.linspace(0.1, 2.9, 2000)]
     fixes = [(y, f) for y, f in fixes if f is not None]
@@ -50,6 +56,8 @@ def test_model_at_a_wall_answers_with_look_alikes_that_stay_and_precisely_in_the
     assert abs(np.mean(out) - BANDS[0].outlier) < 0.05
     inliers = np.array([f[3] for _, f in fixes])
     assert np.median(inliers[np.array(out)]) < 0.5 * np.median(inliers[~np.array(out)])
+    # places differ more than frames at one place do
+    assert np.std(np.log(inliers[np.array(out)])) > 0.4
     # with the map's panoramas, a look-alike fix lies near one of them (inside the building)
     places = np.array([[1.0, 1.0], [2.0, 2.5]])
     mapped = LocalizerModel(ROOM, np.random.default_rng(2), cell_m=0.01, places_m=places)
@@ -59,6 +67,12 @@ def test_model_at_a_wall_answers_with_look_alikes_that_stay_and_precisely_in_the
     assert all(np.hypot(*(places - f[:2]).T).min() < 0.6 for f in wrong)
     perfect = LocalizerModel(ROOM, np.random.default_rng(0), PERFECT, sigma_yaw_deg=0.0)
     assert perfect.localize(3.7, 1.5, 10.0)[:3] == (3.7, 1.5, 10.0)
+
+
+def _look_alike_at(model, x, y):
+    """Tell whether the model answers a look-alike place there (facing +x)."""
+    answers = [model.localize(x, y, 0.0) for _ in range(20)]
+    return any(f is not None and math.hypot(f[0] - x, f[1] - y) > 1.0 for f in answers)
 
 
 def test_node_parameters_merge_the_sections_that_reach_the_node(tmp_path):

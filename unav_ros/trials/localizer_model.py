@@ -27,7 +27,8 @@ off), with few inliers: the same wrong place frame after frame while the travell
 stands there. So an outlier is drawn per place (``cell_m``, ``cell_deg``), not per
 frame: a traveller who stands, or turns slowly, keeps getting the same wrong fix; it
 puts the camera near one of the map's panoramas at the measured distance (a wrong
-candidate's pose lies near that candidate), so always inside the building.
+candidate's pose lies near that candidate), so always inside the building, and its
+PnP inliers are the place's too, give or take the frame's jitter.
 (The model of stop 31, from three trials of an older localizer, had it the other way
 round: 5 % of frames answered at a wall, 80 % of them outliers 1-3 m off.) The
 model's fixes go through the real tracker with their inlier counts, so an outlier is
@@ -65,6 +66,15 @@ BANDS = (Band(0.5, 0.49, 0.11, 0.24, (1.2, 11.6), 278, 66),
 PERFECT = (Band(math.inf, 1.0, 0.0, 0.0),)
 #: Spread of the inlier counts around a band's median (log-normal, natural log).
 INLIER_SPREAD = 0.5
+#: An outlier's inliers: its place's count (spread between places) and the frame's
+#: jitter around it. Measured on the 30 node trials of stops 37 and 38 (46 runs of 3
+#: or more PnP fixes in a row more than 1 m off): 0.46 between runs, 0.28 within one.
+#: Drawn per frame at 0.5, a traveller standing before a look-alike got every few
+#: frames a wrong fix strong enough to re-localize the tracker there, which the node
+#: trials' fixes, replayed through the tracker, never did (4 re-localizations, all to
+#: the right place).
+OUTLIER_PLACE_SPREAD = 0.46
+OUTLIER_FRAME_SPREAD = 0.28
 
 
 @dataclass
@@ -104,7 +114,8 @@ class LocalizerModel:
         if place.random() < band.outlier:
             turn = place.uniform(-self.outlier_yaw_deg, self.outlier_yaw_deg)
             x, y = self._look_alike(place, x_m, y_m, band.outlier_m)
-            return x, y, heading_deg + turn, self._inliers(band.outlier_inliers)
+            typical = band.outlier_inliers * math.exp(place.normal(0.0, OUTLIER_PLACE_SPREAD))
+            return x, y, heading_deg + turn, self._inliers(typical, OUTLIER_FRAME_SPREAD)
         dx, dy = rng.normal(0.0, band.sigma_m, 2)
         return (x_m + dx, y_m + dy, heading_deg + rng.normal(0.0, self.sigma_yaw_deg),
                 self._inliers(band.inliers))
@@ -127,8 +138,8 @@ class LocalizerModel:
                 return float(x + r * 0.05 * math.cos(a)), float(y + r * 0.05 * math.sin(a))
         return x_m + r * math.cos(a), y_m + r * math.sin(a)
 
-    def _inliers(self, median: float) -> int:
-        return max(1, int(round(median * math.exp(self.rng.normal(0.0, INLIER_SPREAD)))))
+    def _inliers(self, median: float, spread: float = INLIER_SPREAD) -> int:
+        return max(1, int(round(median * math.exp(self.rng.normal(0.0, spread)))))
 
 
 def view_depth_m(walls_m: np.ndarray, x_m: float, y_m: float, heading_deg: float) -> float:
