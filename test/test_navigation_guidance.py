@@ -133,14 +133,15 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # at 1 m/s); none is said at the corner (test_navigation_steps); 1 m past where
         # it was due, the turn is said
         'In 8 feet, turn right',
-        "Sharp right to 5 o'clock, then walk 7 feet",
+        # (6 feet, not 7: a step is not ended facing a wall within view_clear_m)
+        "Sharp right to 5 o'clock, then walk 6 feet",
         # walking on east regardless, 3 m past the branch: a re-plan, said from where the
         # walker will be when it ends (4 m further east)
         '!You are off the route. New route: Turn around, then walk 22 feet',
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
         # found again: the current step from the new heading once a second pose agrees
         # (x = 18, walking west at 1 m/s: said from 4 m on, just past the branch's mouth)
-        "Turn left to 8 o'clock, then walk 5 feet",
+        "Turn left to 8 o'clock, then walk 4 feet",
         # this walker turns south at the corner while that step is still being said (it
         # does not listen): the next step waits for the sentence to end (a turn said on
         # top of one being said is made on top of it), 1 m further south
@@ -542,3 +543,16 @@ def test_reconfigure_changes_the_next_prompt_and_keeps_a_bad_config_out(planner)
         g.reconfigure(GuidanceConfig(arrival_radius_m=0.0))
     assert g.config.units == 'meters' and g.config.arrival_radius_m == 1.5
     assert [p.text for p in g.next_step(2.5)] == ['Walk straight ahead 13 meters']
+
+
+def test_arrival_needs_two_poses_at_the_destination(planner):
+    """One pose at the door (a look-alike fix) does not say arrival; two in a row do."""
+    g = Guidance(planner, GuidanceConfig(start_confirmations=1, **EXACT_TURNS))
+    g.update_pose(*px(2.0, 0.0), 0.0, 0.0)
+    g.set_destination('Room 110', 0.0)
+    assert g.update_pose(*px(29.5, 0.0), 0.0, 20.0) == [] and g.state == 'navigating'
+    g.update_pose(*px(3.0, 0.0), 0.0, 20.5)        # the next pose: back where it was
+    assert g.state == 'navigating'
+    assert g.update_pose(*px(29.5, 0.0), 0.0, 40.0) == []
+    [arrived] = g.update_pose(*px(29.6, 0.0), 0.0, 40.5)
+    assert g.state == 'arrived' and 'arrived' in arrived.text, arrived.text

@@ -70,6 +70,7 @@ class GuidanceConfig:
     min_leg_m: float = 3.0
     start_confirmations: int = 2
     replan_confirmations: int = 2
+    arrival_confirmations: int = 2
     max_position_sigma_m: float = 0.75
     start_agree_m: float = 1.0
     # how the traveller makes a spoken turn (the literature on blind travellers: about
@@ -79,6 +80,10 @@ class GuidanceConfig:
     slight_over_rotation_deg: float = 25.0
     turn_spread_deg: float = 10.0
     body_radius_m: float = 0.25
+    # a step that leaves the traveller facing a wall nearer than view_clear_m costs up
+    # to view_cost_m (metres of walk): the camera then sees a wall at arm's length
+    view_clear_m: float = 1.5
+    view_cost_m: float = 1.5
 
     def check(self) -> 'GuidanceConfig':
         """Return self if every threshold is sensible; raise ValueError naming the bad one."""
@@ -88,13 +93,15 @@ class GuidanceConfig:
                 raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
         for name in ('look_ahead_m', 'repeat_interval_s', 'replan_interval_s', 'merge_deg',
                      'max_position_sigma_m', 'simplify_m', 'min_leg_m', 'over_rotation_deg',
-                     'slight_over_rotation_deg', 'turn_spread_deg'):
+                     'slight_over_rotation_deg', 'turn_spread_deg', 'view_clear_m',
+                     'view_cost_m'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
         for name in ('start_agree_m', 'body_radius_m'):
             if not getattr(self, name) > 0:
                 raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
-        for name in ('failure_streak', 'start_confirmations', 'replan_confirmations'):
+        for name in ('failure_streak', 'start_confirmations', 'replan_confirmations',
+                     'arrival_confirmations'):
             if getattr(self, name) < 1:
                 raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
         return self
@@ -151,6 +158,7 @@ class Guidance:
         self._lost_said = False  # 'turn slowly' was asked since the last believed pose
         self._start_poses: List[np.ndarray] = []  # the latest poses while waiting to start
         self._astray = 0   # poses in a row off the route or walking back along it
+        self._near_goal = 0   # poses in a row within the arrival radius
         self._step_along = 0.0   # progress when the last step was said
         self._step_px: Optional[np.ndarray] = None   # and where the traveller stood then
         self._walk_from: Optional[np.ndarray] = None   # where the last step was said
@@ -342,7 +350,7 @@ class Guidance:
         self.legs = route_legs(route, self.config.merge_deg, self.config.simplify_m,
                                self.config.min_leg_m, self.planner.is_clear)
         self.progress_m = self._best_m = 0.0
-        self._astray = 0
+        self._astray = self._near_goal = 0
         self._leg = 0
         self._look_ahead_said = set()
         self.state = NAVIGATING
@@ -372,7 +380,11 @@ class Guidance:
         end = self.route.points_px[-1]
         if self._remaining_direct_m() <= cfg.arrival_radius_m and \
                 self.planner.is_clear(self.position_px, end):
-            return self._arrive(now)
+            # arrival is final (the traveller stops): one wrong pose must not say it (model
+            # trials: 'You have arrived' said 11.9 m from the door on one look-alike fix)
+            self._near_goal += 1
+            return self._arrive(now) if self._near_goal >= cfg.arrival_confirmations else []
+        self._near_goal = 0
         why = 'off_route' if cross > cfg.off_route_m or not self._route_in_sight(along) else \
             'wrong_way' if along < self._best_m - cfg.wrong_way_m else None
         self._astray = self._astray + 1 if why else 0
@@ -537,12 +549,14 @@ class Guidance:
             error = TurnError(cfg.over_rotation_deg, cfg.slight_over_rotation_deg,
                               cfg.turn_spread_deg)
             near = [k for k in range(12) if abs(wrap_deg(k * 30.0 - rel)) <= NEAR_DEG]
+            view = {'view_clear_m': cfg.view_clear_m, 'view_cost_m': cfg.view_cost_m,
+                    'arrive_m': cfg.arrival_radius_m}
             best = choose_step(self._field, origin, self.heading_deg, walk_m, error,
-                               cfg.body_radius_m, hours=near)
+                               cfg.body_radius_m, hours=near, **view)
             if best is not None:
                 return best[0], best[1], False
             best = choose_step(self._field, origin, self.heading_deg, walk_m, error,
-                               cfg.body_radius_m)
+                               cfg.body_radius_m, **view)
             if best is not None:   # cornered: the wanted direction is walled off
                 return best[0], best[1], True
         mpp = self.planner.meters_per_pixel

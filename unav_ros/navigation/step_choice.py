@@ -53,12 +53,23 @@ class TurnError:
 def choose_step(field: GoalField, origin_px: Sequence[float], heading_deg: float,
                 max_walk_m: float, error: TurnError, body_radius_m: float = 0.25,
                 contact_cost_m: float = 4.0, min_walk_m: float = 0.5,
-                hours: Optional[Sequence[int]] = None) -> Optional[Tuple[int, float, float]]:
+                hours: Optional[Sequence[int]] = None, view_clear_m: float = 0.0,
+                view_cost_m: float = 0.0, arrive_m: float = 0.0
+                ) -> Optional[Tuple[int, float, float]]:
     """
     Return ``(hour, walk_m, expected_cost_m)`` of the best step from a pose, or None.
 
     ``hours``: the clock hours that may be said (default all twelve). None: no step
     gets nearer to the goal than standing still (or the field is empty).
+
+    ``view_cost_m``: what a step costs (metres of walk) that leaves the traveller
+    facing a wall nearer than ``view_clear_m - 0.5`` (less, linearly, up to
+    ``view_clear_m``): the traveller stands there, and the camera then sees a wall at
+    arm's length. In the closed-loop trials through the nodes such frames answered
+    with a look-alike place metres away a quarter to a half of the time (1-2 % from
+    1.5 m on, :mod:`unav_ros.trials.localizer_model`), frame after frame while the
+    traveller stood, and most "I cannot see where you are" were said there. Not where
+    the walk left to the goal is under ``arrive_m``: arrival is said there.
     """
     origin = np.asarray(origin_px, np.float64)
     mpp = field.mpp
@@ -66,7 +77,8 @@ def choose_step(field: GoalField, origin_px: Sequence[float], heading_deg: float
     longest = max(max_walk_m, min_walk_m)
     lengths = np.unique(np.concatenate([np.arange(min_walk_m, longest, 0.25), [longest]]))
     reach = longest * (1.0 + 2.0 * error.length_spread) + 0.2
-    s = np.arange(0.0, reach + SAMPLE_M, SAMPLE_M)
+    view = view_clear_m if view_cost_m > 0 else 0.0
+    s = np.arange(0.0, reach + view + SAMPLE_M, SAMPLE_M)
     start_gap = float(wall_distance_px(origin[None], field.walls)[0]) * mpp
     touch = min(body_radius_m, start_gap - 0.01)
     best = None
@@ -75,21 +87,37 @@ def choose_step(field: GoalField, origin_px: Sequence[float], heading_deg: float
         if allowed is not None and k % 12 not in allowed:
             continue
         turns, weights = error.made(30.0 * k)
-        cost = np.zeros(len(lengths))
+        cost, left = np.zeros(len(lengths)), np.zeros(len(lengths))
         for turn, weight in zip(turns, weights):
             u = heading_unit_px(heading_deg + turn)
             pts = origin + np.outer(s / mpp, u)
             gap = wall_distance_px(pts, field.walls) * mpp
-            hit = np.flatnonzero(gap < touch)
+            hit = np.flatnonzero((gap < touch) & (s <= reach))
             free = s[hit[0] - 1] if len(hit) and hit[0] > 0 else (0.0 if len(hit) else math.inf)
             ends = np.minimum(lengths, free)
             g = field.at(origin + np.outer(ends / mpp, u))
             g = np.where(np.isfinite(g), g, here + 10.0 if math.isfinite(here) else 1e3)
             over = lengths * (1.0 + 2.0 * error.length_spread) + 0.2
-            cost += weight * (g + contact_cost_m * (free < over))
+            left += weight * g
+            cost += weight * (g + contact_cost_m * (free < over) +
+                              _view_cost(s, gap, ends, view, view_cost_m) * (g > arrive_m))
         i = int(np.argmin(cost))
         if best is None or cost[i] < best[2] - 1e-9:
-            best = (k % 12 or 12, float(lengths[i]), float(cost[i]))
-    if best is None or not math.isfinite(here) or best[2] >= here - 0.05:
+            best = (k % 12 or 12, float(lengths[i]), float(cost[i]), float(left[i]))
+    # no step: none gets nearer the goal than standing here (the view cost aside)
+    if best is None or not math.isfinite(here) or best[3] >= here - 0.05:
         return None
-    return best
+    return best[:3]
+
+
+def _view_cost(s: np.ndarray, gap: np.ndarray, ends: np.ndarray, view_clear_m: float,
+               view_cost_m: float) -> np.ndarray:
+    """Return the cost of standing at each walk's end facing the wall along the ray."""
+    if view_cost_m <= 0 or view_clear_m <= 0:
+        return np.zeros(len(ends))
+    wall = s[gap < SAMPLE_M]   # where the ray meets a wall (samples SAMPLE_M apart)
+    if not len(wall):
+        return np.zeros(len(ends))
+    k = np.searchsorted(wall, ends, side='right')
+    depth = np.where(k < len(wall), wall[np.minimum(k, len(wall) - 1)] - ends, np.inf)
+    return view_cost_m * np.clip((view_clear_m - depth) / 0.5, 0.0, 1.0)

@@ -69,6 +69,8 @@ GUIDANCE_PARAMETERS = {
     'start_agree_m': ('How close the poses that start a route must be, metres', (0.0, 20.0)),
     'replan_confirmations': ('Poses in a row off the route (or walking back) before a '
                              're-plan is said', (1, 100)),
+    'arrival_confirmations': ('Poses in a row within arrival_radius_m before arrival is '
+                              'said (it is final: the traveller stops)', (1, 100)),
     'max_position_sigma_m': ('Poses whose position standard deviation (from their '
                              'covariance) is larger are not used, metres (0: use all)',
                              (0.0, 50.0)),
@@ -79,6 +81,10 @@ GUIDANCE_PARAMETERS = {
     'slight_over_rotation_deg': ('The same for a slight (30 degree) turn', (0.0, 90.0)),
     'turn_spread_deg': ("The spread of the traveller's turns, degrees", (0.0, 90.0)),
     'body_radius_m': ("The traveller's half width, for wall contact, metres", (0.0, 2.0)),
+    'view_clear_m': ('A step that leaves the camera facing a wall nearer than this costs '
+                     'view_cost_m (full below 0.5 m less), metres', (0.0, 10.0)),
+    'view_cost_m': ('What such a step costs, metres of walk (0: steps may end facing a '
+                    "wall at arm's length, where the camera localizes worst)", (0.0, 20.0)),
 }
 
 
