@@ -140,8 +140,9 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         '!You are off the route. New route: Turn around, then walk 22 feet',
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
         # found again: the current step from the new heading once a second pose agrees
-        # (x = 18, walking west at 1 m/s: said from 4 m on, just past the branch's mouth)
-        "Turn left to 8 o'clock, then walk 4 feet",
+        # and 'turn slowly' has been heard (x = 16, walking west at 1 m/s: said from 4 m
+        # on, past the branch's mouth)
+        'Turn around, then walk 7 feet',
         # this walker turns south at the corner while that step is still being said (it
         # does not listen): the next step waits for the sentence to end (a turn said on
         # top of one being said is made on top of it), 1 m further south
@@ -293,7 +294,12 @@ def test_found_again_the_step_waits_for_a_second_agreeing_pose(planner):
     w.walk(20.0, 0.0, 200.0)     # a wrong fix far down the corridor, heading back
     w.walk(2.0, 0.0, 10.0)       # the next disagrees with it: still nothing said
     assert w.said[n:] == []
-    w.walk(2.0, 0.0, 15.0)       # this one agrees: the step, from here
+    w.walk(2.0, 0.0, 15.0)       # this one agrees, but 'turn slowly' is not heard yet
+    assert w.said[n:] == [] and w.t < g._lost_heard_s, (w.t, g._lost_heard_s)
+    while w.t + 1.0 < g._lost_heard_s:   # a step said now would be heard after it, from a
+        w.walk(2.0, 0.0, 15.0)           # heading the traveller has turned away from
+    assert w.said[n:] == []
+    w.walk(2.0, 0.0, 25.0)       # the first agreeing pose once it is heard: the step
     assert len(w.said) == n + 1 and 'walk' in w.said[-1].lower(), w.said[n:]
 
 

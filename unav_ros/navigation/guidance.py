@@ -156,6 +156,7 @@ class Guidance:
         self._routed = False  # a route to the destination was planned at least once
         self._unroutable = 0  # poses in a row, since then, with no route from them
         self._lost_said = False  # 'turn slowly' was asked since the last believed pose
+        self._lost_heard_s = -math.inf   # when that sentence is likely to have been heard
         self._start_poses: List[np.ndarray] = []  # the latest poses while waiting to start
         self._astray = 0   # poses in a row off the route or walking back along it
         self._near_goal = 0   # poses in a row within the arrival radius
@@ -283,6 +284,11 @@ class Guidance:
         if self.state != NAVIGATING or self.route is None:
             return []
         prompts = self._follow(now)
+        if self._lost_said and self.state == NAVIGATING and now < self._lost_heard_s:
+            # found again before 'turn slowly' is heard: a step said now is heard after it,
+            # from a heading the traveller has turned away from (model trials: 15 of 26
+            # wrong steps); the step is said from a pose taken once it has been heard
+            return [p for p in prompts if p.urgent]
         if self._lost_said and self.state == NAVIGATING and not prompts:
             if not self._agrees_with_previous():
                 # one pose after frames that failed (a camera at a wall) is often wrong:
@@ -665,8 +671,14 @@ class Guidance:
         """Ask the traveller to turn slowly once ``streak`` reaches ``failure_streak``."""
         if streak >= self.config.failure_streak and self.state in (WAITING, NAVIGATING):
             self._lost_said = True
-            return self._say([Prompt(wording.localization_lost(), urgent=True, kind='lost')],
+            said = self._say([Prompt(wording.localization_lost(), urgent=True, kind='lost')],
                              now)
+            if said:
+                # heard once a step being said ends (urgent: ahead of the queue, not over it)
+                start = max(now, self._walk_start_s if math.isfinite(self._walk_start_s)
+                            else now)
+                self._lost_heard_s = start + SECONDS_PER_WORD * len(said[0].text.split())
+            return said
         return []
 
     def _step(self, step: _Step, prompt: Optional[Prompt] = None) -> Prompt:
