@@ -86,10 +86,10 @@
     over_rotation_deg: 17.0
     slight_over_rotation_deg: 25.0
     turn_spread_deg: 10.0
-    # a step that leaves the camera facing a wall nearer than 1.5 m costs up to 1.5 m of
-    # walk (at arm's length the camera localizes worst)
+    # a step that leaves the camera facing a wall nearer than view_clear_m costs up to
+    # view_cost_m of walk (at arm's length the camera localizes worst; 0: off, see README)
     view_clear_m: 1.5
-    view_cost_m: 1.5
+    view_cost_m: 0.0
     map_resolution_m: 0.05       # cell size of the walls grid on unav/map (RViz), metres
 
 /**/speech_node:

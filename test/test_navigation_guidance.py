@@ -133,20 +133,20 @@ def test_scripted_walk_with_wrong_way_wrong_turn_and_failures(planner):
         # at 1 m/s); none is said at the corner (test_navigation_steps); 1 m past where
         # it was due, the turn is said
         'In 8 feet, turn right',
-        # (6 feet, not 7: a step is not ended facing a wall within view_clear_m)
-        "Sharp right to 5 o'clock, then walk 6 feet",
+        "Sharp right to 5 o'clock, then walk 7 feet",
         # walking on east regardless, 3 m past the branch: a re-plan, said from where the
         # walker will be when it ends (4 m further east)
         '!You are off the route. New route: Turn around, then walk 22 feet',
         '!I cannot see where you are. Please turn slowly.',   # once, not five times
         # found again: the current step from the new heading once a second pose agrees
-        # and 'turn slowly' has been heard (x = 16, walking west at 1 m/s: said from 4 m
-        # on, past the branch's mouth)
-        'Turn around, then walk 7 feet',
+        # and 'turn slowly' has been heard (x = 16, walking west at 1 m/s: said from where
+        # it will be when the sentence ends, past the branch's mouth)
+        "Sharp left to 7 o'clock, then walk 9 feet",
         # this walker turns south at the corner while that step is still being said (it
         # does not listen): the next step waits for the sentence to end (a turn said on
-        # top of one being said is made on top of it), 1 m further south
-        'Walk straight ahead 10 feet',
+        # top of one being said is made on top of it), at y = 4, and is worded from
+        # where the walker, still walking at 1 m/s, will be when it ends (y = 8)
+        'Walk straight ahead 3 feet',
         "!You have arrived at Room 101, on your left at 9 o'clock",
     ]
     assert g.replans == 2

@@ -113,3 +113,22 @@ def test_a_step_said_while_walking_is_worded_from_where_the_sentence_ends():
     standing, walking = _feet(said['standing']), _feet(said['walking'])
     # 0.5 m on, then 9 words at 0.45 s each at 1 m/s: about 4.5 m, 15 feet
     assert 12 <= standing - walking <= 17, said
+
+
+def test_a_view_cost_ends_a_step_before_the_wall_it_faces():
+    """With view_cost_m, a walk to a corridor's corner stops where the camera sees more."""
+    # a corridor east (y 2..4 m) ending in a wall at x = 10 m, the route turning north
+    # into a side corridor (x 8..10 m) there
+    walls = np.array([[[0, 2], [10, 2]], [[0, 4], [8, 4]], [[10, 2], [10, 12]],
+                      [[8, 4], [8, 12]]], float) / MPP
+    route = np.array([[1.0, 3.0], [9.0, 3.0], [9.0, 11.0]]) / MPP
+    field = GoalField(walls, route, MPP)
+    origin = np.array([1.0, 3.0]) / MPP
+    exact = TurnError(0.0, 0.0, 0.0, 0.0)
+    plain = choose_step(field, origin, 0.0, 8.0, exact)
+    viewed = choose_step(field, origin, 0.0, 8.0, exact, view_clear_m=1.5, view_cost_m=1.5)
+    assert plain[0] == viewed[0] == 12                     # straight ahead either way
+    # without it the walk ends 1 m from the end wall; with it, at least 1 m from it
+    assert 10.0 - (1.0 + plain[1]) < 1.01, plain
+    assert 10.0 - (1.0 + viewed[1]) >= 1.0 + 0.49, viewed
+    assert viewed[1] < plain[1]

@@ -81,9 +81,10 @@ class GuidanceConfig:
     turn_spread_deg: float = 10.0
     body_radius_m: float = 0.25
     # a step that leaves the traveller facing a wall nearer than view_clear_m costs up
-    # to view_cost_m (metres of walk): the camera then sees a wall at arm's length
+    # to view_cost_m (metres of walk): the camera then sees a wall at arm's length (off
+    # by default: with a perfect localizer it tripled the steps that met a wall)
     view_clear_m: float = 1.5
-    view_cost_m: float = 1.5
+    view_cost_m: float = 0.0
 
     def check(self) -> 'GuidanceConfig':
         """Return self if every threshold is sensible; raise ValueError naming the bad one."""
