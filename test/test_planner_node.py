@@ -87,7 +87,8 @@ def test_planner_node_guides_to_a_destination(t_map, tmp_path, ros_domain, ros_c
         for x in np.arange(3.0, 14.1, 1.0):
             pose_pub.publish(_pose(x, 0.0, 0.0))
             time.sleep(0.05)
-        for y in np.arange(1.0, 8.1, 1.0):
+        # ... to the door, where the traveller stands: arrival needs two poses there
+        for y in list(np.arange(1.0, 8.1, 1.0)) + [8.1]:
             pose_pub.publish(_pose(15.0, y, 90.0))
             time.sleep(0.05)
         assert ros_client.wait_for(lambda: any('arrived' in s.data for s in said), 15), \
