@@ -48,6 +48,12 @@ MAX_WALKING_MPS = 2.0
 MAX_POSE_GAP_S = 2.0     # poses farther apart in time tell nothing of the walking speed
 LOOK_AHEAD_SLACK_M = 1.0   # walked this far past a look-ahead's turn: say the turn
 
+
+def sentence_s(text: str) -> float:
+    """Return how long (s) a sentence takes to be heard, by its words."""
+    return SECONDS_PER_WORD * len(text.split())
+
+
 IDLE, WAITING, NAVIGATING, ARRIVED = 'idle', 'waiting', 'navigating', 'arrived'
 _REPLAN_WORDING = {'off_route': wording.off_route, 'wrong_way': wording.wrong_way}
 
@@ -454,8 +460,8 @@ class Guidance:
         # 'In 10 feet' counts from where the sentence ends: a traveller walking on while it
         # is spoken (2 s, 2 m) turned that much past the corner (closed-loop trials, perfect
         # localizer: past the door the route turns into, or into the corridor's end wall)
-        words = len(wording.look_ahead(cfg.look_ahead_m, hour, cfg.units).split())
-        left_m = self.legs[k].start_m - along - self._ahead_when_heard(SECONDS_PER_WORD * words)
+        spoken_s = sentence_s(wording.look_ahead(cfg.look_ahead_m, hour, cfg.units))
+        left_m = self.legs[k].start_m - along - self._ahead_when_heard(spoken_s)
         if left_m > cfg.look_ahead_m:
             return []
         self._look_ahead_said.add(k)
@@ -466,7 +472,7 @@ class Guidance:
         # next step is due once that is walked (said at once, a second step sent a
         # closed-loop traveller on from where the look-ahead's walk had taken it)
         self._walk_from, self._walk_m = None, left_m
-        self._walk_start_s = self._now + SECONDS_PER_WORD * words
+        self._walk_start_s = self._now + spoken_s
         self._look_ahead_walk = True
         return [prompt]
 
@@ -678,7 +684,7 @@ class Guidance:
                 # heard once a step being said ends (urgent: ahead of the queue, not over it)
                 start = max(now, self._walk_start_s if math.isfinite(self._walk_start_s)
                             else now)
-                self._lost_heard_s = start + SECONDS_PER_WORD * len(said[0].text.split())
+                self._lost_heard_s = start + sentence_s(said[0].text)
             return said
         return []
 
@@ -695,7 +701,7 @@ class Guidance:
         # the traveller starts walking when the sentence ends: from then on it counts
         self._walk_from = None
         self._walk_m = step.walk_m
-        self._walk_start_s = self._now + SECONDS_PER_WORD * len(prompt.text.split())
+        self._walk_start_s = self._now + sentence_s(prompt.text)
         return prompt
 
     def _walked_since_step_m(self, along: float) -> float:
