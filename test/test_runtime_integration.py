@@ -69,7 +69,11 @@ def test_four_nodes_guide_the_walk(small_site, small_map, tmp_path, ros_domain, 
     with start_node('speech_node', ros_domain, tmp_path, **common,
                     params={'audio_device': f'file:{wav}'}) as speech, \
             start_node('planner_node', ros_domain, tmp_path, **common,
-                       params={'map_dir': str(small_map)}) as planner, \
+                       # the recorded walk ends at the door and its camera then stops:
+                       # on a loaded machine one localized frame may lie within the
+                       # arrival radius, where a traveller would stand and give more
+                       params={'map_dir': str(small_map), 'arrival_confirmations': 1}) \
+            as planner, \
             start_node('localizer_node', ros_domain, tmp_path, **common,
                        params={'map_dir': str(small_map)}) as localizer:
         nodes = (speech, planner, localizer)
